@@ -1,0 +1,84 @@
+"""Exceptions raised on bad input.
+
+Every error that a user can cause with a rig file, a scenario, a trajectory request or a
+command-line value derives from :class:`InputError` (itself a :class:`ValueError`), so the
+command line can turn each into a one-line message and exit code 2.
+"""
+
+from __future__ import annotations
+
+__all__ = [
+    "InputError",
+    "RigError",
+    "KinematicsError",
+    "TrajectoryError",
+    "ScenarioError",
+    "InfeasibleMotionError",
+    "SimulationDiverged",
+]
+
+
+class InputError(ValueError):
+    """Bad input: names what is wrong and why.
+
+    Parameters
+    ----------
+    message : str
+        The whole message, naming the field and the reason.
+    field : str, optional
+        Dotted name of the offending field (``"platform.mass"``), if there is one.
+    """
+
+    def __init__(self, message: str, field: str | None = None):
+        super().__init__(message)
+        self.field = field
+
+
+class RigError(InputError):
+    """A rig description that cannot be used (missing, malformed or invalid)."""
+
+
+class KinematicsError(InputError):
+    """Lengths or poses that no configuration of the rig satisfies."""
+
+
+class TrajectoryError(InputError):
+    """A motion request that cannot be planned (bad limits, path leaving the frame)."""
+
+
+class ScenarioError(InputError):
+    """A scenario description that cannot be used."""
+
+
+class InfeasibleMotionError(InputError):
+    """A planned motion that the rig cannot hold (tensions out of bounds, slack).
+
+    Attributes
+    ----------
+    time : float
+        First failing time, s.
+    pose : tuple of float
+        Pose (x, y, theta) at that time, (m, m, rad).
+    reason : str
+        Why it fails there.
+    """
+
+    def __init__(self, message: str, time: float, pose, reason: str):
+        super().__init__(message)
+        self.time = float(time)
+        self.pose = tuple(float(v) for v in pose)
+        self.reason = reason
+
+
+class SimulationDiverged(RuntimeError):
+    """The simulation produced non-finite or runaway values.
+
+    Attributes
+    ----------
+    time : float
+        Simulated time at which divergence was detected, s.
+    """
+
+    def __init__(self, message: str, time: float):
+        super().__init__(message)
+        self.time = float(time)

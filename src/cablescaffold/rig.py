@@ -1,0 +1,715 @@
+"""Rig description: a TOML file in, a validated immutable :class:`Rig` out.
+
+A rig is a planar cable robot with ``n >= 3`` cables. The frame has its origin at the lower-left
+corner, x to the right, y up; gravity points along -y. Every cable runs from a frame anchor to an
+attachment point on the platform, and is wound on a pulley driven through a gearbox by a DC motor
+that an H-bridge feeds; an incremental encoder measures the motor (or the pulley) shaft.
+
+Sign convention (stated once, used everywhere): the pulley angle ``q`` grows when the cable is
+wound in, so the unstretched cable length falls: ``dl0/dt = -r dq/dt``. Positive motor voltage,
+current and torque wind in.
+
+File format (SI units; every per-cable value is either one number shared by all cables or a
+list of ``n`` numbers)::
+
+    name = "my-rig"
+    [frame]     width, height
+    [platform]  mass, inertia, width, height
+    [cables]    anchors, attachments, stiffness, damping, t_min, t_max (optional)
+    [winch]     pulley_radius, pulley_inertia, viscous_damping, dry_friction, gear_ratio
+    [motor]     resistance, inductance, torque_constant, back_emf_constant, rotor_inertia,
+                torque_limit
+    [driver]    supply_voltage, voltage_drop, pwm_resolution, current_limit
+    [encoder]   counts_per_rev, decoding, location
+
+A comment on the same line as a value (or full-line comments just above it) is kept as that
+value's note: where it comes from and why. ``cablescaffold rig show --toml`` writes them back.
+"""
+
+from __future__ import annotations
+
+import math
+import re
+import tomllib
+from dataclasses import dataclass, field
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .errors import RigError
+
+__all__ = [
+    "Rig",
+    "load_rig",
+    "rig_from_dict",
+    "rig_to_toml",
+    "rig_to_dict",
+    "preset_names",
+    "SCHEMA",
+]
+
+# Relative tolerance used for geometric checks (coincident anchors, platform fit), m per m of
+# frame size: far below any real build tolerance, far above floating-point noise.
+GEOMETRY_RTOL = 1e-9
+
+
+@dataclass(frozen=True)
+class Field:
+    """One key of the rig file.
+
+    Attributes
+    ----------
+    kind : str
+        ``"float"``, ``"int"``, ``"str"`` or ``"points"`` (a list of (x, y) pairs).
+    unit : str
+        SI unit, for messages and the written file.
+    doc : str
+        What it is.
+    per_cable : bool
+        True when the value may be one per cable (a scalar is broadcast).
+    check : str
+        ``"positive"``, ``"nonneg"``, ``"ge1"``, ``"any"`` or ``"choice"``.
+    choices : tuple of str or int
+        Allowed values when ``check == "choice"``.
+    required : bool
+        False when the key may be omitted.
+    """
+
+    kind: str
+    unit: str
+    doc: str
+    per_cable: bool = False
+    check: str = "positive"
+    choices: tuple = ()
+    required: bool = True
+
+
+# The whole file format, declared once. The loader, the writer, `rig show` and the docs use it.
+SCHEMA: dict[str, dict[str, Field]] = {
+    "frame": {
+        "width": Field("float", "m", "frame width B (x extent)"),
+        "height": Field("float", "m", "frame height A (y extent)"),
+    },
+    "platform": {
+        "mass": Field("float", "kg", "platform mass m"),
+        "inertia": Field("float", "kg*m^2", "platform inertia I_p about its centre"),
+        "width": Field("float", "m", "platform length b (x extent at theta = 0)"),
+        "height": Field("float", "m", "platform height a (y extent at theta = 0)"),
+    },
+    "cables": {
+        "anchors": Field("points", "m", "frame anchor of each cable, frame coordinates"),
+        "attachments": Field("points", "m", "attachment of each cable, platform coordinates"),
+        "stiffness": Field("float", "N", "axial stiffness EA (k = EA / l0)", per_cable=True),
+        "damping": Field(
+            "float", "N*s", "axial damping c_A (damping coefficient = c_A / l0)",
+            per_cable=True, check="nonneg",
+        ),
+        "t_min": Field("float", "N", "lowest allowed tension", per_cable=True, check="nonneg"),
+        "t_max": Field(
+            "float", "N", "highest allowed tension (default: motor torque limit * gear / r)",
+            per_cable=True, required=False,
+        ),
+    },
+    "winch": {
+        "pulley_radius": Field("float", "m", "pulley radius r", per_cable=True),
+        "pulley_inertia": Field("float", "kg*m^2", "pulley inertia I about its axis",
+                                per_cable=True),
+        "viscous_damping": Field("float", "N*m*s/rad", "viscous damping c at the pulley",
+                                 per_cable=True, check="nonneg"),
+        "dry_friction": Field("float", "N*m", "dry friction torque tau0 at the pulley",
+                              per_cable=True, check="nonneg"),
+        "gear_ratio": Field("float", "1", "gear ratio N (motor turns per pulley turn)",
+                            per_cable=True, check="ge1"),
+    },
+    "motor": {
+        "resistance": Field("float", "ohm", "armature resistance R", per_cable=True),
+        "inductance": Field("float", "H", "armature inductance L", per_cable=True),
+        "torque_constant": Field("float", "N*m/A", "torque constant Kt at the motor shaft",
+                                 per_cable=True),
+        "back_emf_constant": Field("float", "V*s/rad", "back-EMF constant Ke at the motor shaft",
+                                   per_cable=True),
+        "rotor_inertia": Field("float", "kg*m^2", "rotor inertia at the motor shaft",
+                               per_cable=True, check="nonneg"),
+        "torque_limit": Field("float", "N*m", "torque limit at the motor shaft", per_cable=True),
+    },
+    "driver": {
+        "supply_voltage": Field("float", "V", "H-bridge supply voltage", per_cable=True),
+        "voltage_drop": Field("float", "V", "voltage lost in the bridge", per_cable=True,
+                              check="nonneg"),
+        "pwm_resolution": Field("int", "1", "PWM levels for full duty (255 for 8 bits)",
+                                per_cable=True),
+        "current_limit": Field("float", "A", "continuous current rating", per_cable=True),
+    },
+    "encoder": {
+        "counts_per_rev": Field("int", "1", "pulses per revolution of the shaft it sits on",
+                                per_cable=True),
+        "decoding": Field("int", "1", "edges counted per pulse (1, 2 or 4 for quadrature)",
+                          per_cable=True, check="choice", choices=(1, 2, 4)),
+        "location": Field("str", "", "shaft the encoder sits on", per_cable=True,
+                          check="choice", choices=("motor", "pulley")),
+    },
+}
+
+TOP_LEVEL = ("name", "description")
+
+
+def _readonly(a: np.ndarray) -> np.ndarray:
+    a = np.array(a)  # own copy
+    a.flags.writeable = False
+    return a
+
+
+@dataclass(frozen=True, eq=False)
+class Rig:
+    """A validated, immutable planar cable robot (SI units).
+
+    Build one with :func:`load_rig`. Per-cable arrays have shape ``(n,)``; point arrays
+    ``(n, 2)``. All arrays are read-only.
+
+    Attributes
+    ----------
+    name : str
+        Rig name.
+    frame_width, frame_height : float
+        Frame size B, A, m. The frame spans [0, B] x [0, A].
+    mass : float
+        Platform mass, kg.
+    inertia : float
+        Platform inertia about its centre, kg*m^2.
+    platform_width, platform_height : float
+        Platform size b, a, m.
+    anchors : ndarray, shape (n, 2), m
+        Frame anchors.
+    attachments : ndarray, shape (n, 2), m
+        Attachment points in the platform frame.
+    stiffness : ndarray, shape (n,), N
+        Axial stiffness EA.
+    damping : ndarray, shape (n,), N*s
+        Axial damping c_A (the cable's damping coefficient is c_A / l0, N*s/m).
+    t_min, t_max : ndarray, shape (n,), N
+        Allowed tension range (t_max defaults to the motor torque limit through the gearbox).
+    pulley_radius : ndarray, shape (n,), m
+    pulley_inertia : ndarray, shape (n,), kg*m^2
+    viscous_damping : ndarray, shape (n,), N*m*s/rad, at the pulley
+    dry_friction : ndarray, shape (n,), N*m, at the pulley
+    gear_ratio : ndarray, shape (n,)
+    resistance : ndarray, shape (n,), ohm
+    inductance : ndarray, shape (n,), H
+    torque_constant : ndarray, shape (n,), N*m/A, at the motor shaft
+    back_emf_constant : ndarray, shape (n,), V*s/rad, at the motor shaft
+    rotor_inertia : ndarray, shape (n,), kg*m^2, at the motor shaft
+    torque_limit : ndarray, shape (n,), N*m, at the motor shaft
+    supply_voltage, voltage_drop : ndarray, shape (n,), V
+    pwm_resolution : ndarray of int, shape (n,)
+    current_limit : ndarray, shape (n,), A
+    counts_per_rev : ndarray of int, shape (n,)
+    decoding : ndarray of int, shape (n,)
+    encoder_location : tuple of str, length n
+    notes : dict
+        ``"section.key" -> text``: the source or reasoning of each value, from the file's
+        comments.
+    source : str
+        Where the rig came from (preset name or file path).
+    """
+
+    name: str
+    frame_width: float
+    frame_height: float
+    mass: float
+    inertia: float
+    platform_width: float
+    platform_height: float
+    anchors: np.ndarray
+    attachments: np.ndarray
+    stiffness: np.ndarray
+    damping: np.ndarray
+    t_min: np.ndarray
+    t_max: np.ndarray
+    pulley_radius: np.ndarray
+    pulley_inertia: np.ndarray
+    viscous_damping: np.ndarray
+    dry_friction: np.ndarray
+    gear_ratio: np.ndarray
+    resistance: np.ndarray
+    inductance: np.ndarray
+    torque_constant: np.ndarray
+    back_emf_constant: np.ndarray
+    rotor_inertia: np.ndarray
+    torque_limit: np.ndarray
+    supply_voltage: np.ndarray
+    voltage_drop: np.ndarray
+    pwm_resolution: np.ndarray
+    current_limit: np.ndarray
+    counts_per_rev: np.ndarray
+    decoding: np.ndarray
+    encoder_location: tuple
+    description: str = ""
+    t_max_given: bool = False
+    notes: dict = field(default_factory=dict)
+    source: str = ""
+
+    # ---- derived quantities (cheap, computed on access) ----
+    @property
+    def n(self) -> int:
+        """Number of cables."""
+        return int(self.anchors.shape[0])
+
+    @property
+    def winch_inertia(self) -> np.ndarray:
+        """Inertia at the pulley axis: pulley + rotor * N^2, shape (n,), kg*m^2."""
+        return self.pulley_inertia + self.rotor_inertia * self.gear_ratio**2
+
+    @property
+    def output_torque_constant(self) -> np.ndarray:
+        """Torque per ampere at the pulley, N * Kt, shape (n,), N*m/A."""
+        return self.gear_ratio * self.torque_constant
+
+    @property
+    def output_back_emf_constant(self) -> np.ndarray:
+        """Back-EMF per pulley speed, N * Ke, shape (n,), V*s/rad."""
+        return self.gear_ratio * self.back_emf_constant
+
+    @property
+    def max_voltage(self) -> np.ndarray:
+        """Largest voltage the bridge puts on the motor, supply - drop, shape (n,), V."""
+        return self.supply_voltage - self.voltage_drop
+
+    @property
+    def counts_per_radian(self) -> np.ndarray:
+        """Encoder counts per radian of the pulley, shape (n,), 1/rad."""
+        on_motor = np.array([loc == "motor" for loc in self.encoder_location])
+        shaft = np.where(on_motor, self.gear_ratio, 1.0)
+        return self.counts_per_rev * self.decoding * shaft / (2.0 * np.pi)
+
+    @property
+    def counts_per_meter(self) -> np.ndarray:
+        """Encoder counts per metre of cable, shape (n,), 1/m."""
+        return self.counts_per_radian / self.pulley_radius
+
+    @property
+    def weight(self) -> np.ndarray:
+        """Gravity wrench on the platform (fx, fy, mz), shape (3,), (N, N, N*m)."""
+        return np.array([0.0, -self.mass * GRAVITY, 0.0])
+
+    def value(self, section: str, key: str) -> Any:
+        """Value of ``section.key`` as stored (arrays, floats, strings)."""
+        return getattr(self, _ATTR[(section, key)])
+
+    def __repr__(self) -> str:
+        return (
+            f"Rig(name={self.name!r}, n={self.n}, frame={self.frame_width:g}x"
+            f"{self.frame_height:g} m, mass={self.mass:g} kg)"
+        )
+
+
+GRAVITY = 9.81  # m/s^2, standard gravity as used by the paper's model
+
+# file (section, key) -> Rig attribute
+_ATTR: dict[tuple[str, str], str] = {
+    ("frame", "width"): "frame_width",
+    ("frame", "height"): "frame_height",
+    ("platform", "mass"): "mass",
+    ("platform", "inertia"): "inertia",
+    ("platform", "width"): "platform_width",
+    ("platform", "height"): "platform_height",
+    ("encoder", "location"): "encoder_location",
+}
+for _sec, _fields in SCHEMA.items():
+    for _key in _fields:
+        _ATTR.setdefault((_sec, _key), _key)
+
+
+# --------------------------------------------------------------------------------------------
+# loading
+# --------------------------------------------------------------------------------------------
+
+
+def preset_names() -> list[str]:
+    """Names of the built-in rig presets."""
+    files = resources.files("cablescaffold").joinpath("presets")
+    return sorted(p.name[:-5] for p in files.iterdir() if p.name.endswith(".toml"))
+
+
+def _preset_text(name: str) -> str:
+    return resources.files("cablescaffold").joinpath("presets", f"{name}.toml").read_text()
+
+
+def load_rig(source: str | Path | Rig = "paper") -> Rig:
+    """Load a rig from a preset name, a TOML file path, or pass a :class:`Rig` through.
+
+    Parameters
+    ----------
+    source : str or Path or Rig
+        A preset name (``"paper"``), a path to a TOML rig file, or a rig.
+
+    Returns
+    -------
+    Rig
+        The validated, immutable rig.
+
+    Raises
+    ------
+    RigError
+        The file is missing or not valid TOML, or a value is missing, unknown, of the wrong
+        type or out of range; the message names the field and the reason.
+
+    Examples
+    --------
+    >>> rig = load_rig("paper")
+    >>> rig.n, rig.frame_width, rig.frame_height
+    (4, 0.6, 0.7)
+    """
+    if isinstance(source, Rig):
+        return source
+    text: str
+    label: str
+    if isinstance(source, str) and source in preset_names():
+        text, label = _preset_text(source), source
+    else:
+        path = Path(source)
+        if not path.is_file():
+            if isinstance(source, str) and not source.endswith(".toml") and "/" not in source:
+                raise RigError(
+                    f"rig '{source}': no such preset (presets: {', '.join(preset_names())}) "
+                    "and no such file"
+                )
+            raise RigError(f"rig file '{path}' not found")
+        try:
+            text = path.read_text(encoding="utf-8")
+        except (OSError, UnicodeDecodeError) as exc:
+            raise RigError(f"rig file '{path}' cannot be read: {exc}") from None
+        label = str(path)
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise RigError(f"rig file '{label}' is not valid TOML: {exc}") from None
+    return rig_from_dict(data, source=label, notes=_comments(text))
+
+
+def _comments(text: str) -> dict[str, str]:
+    """Notes of a rig file: the comment beside each ``key = value`` line, and the full-line
+    comments just above it, keyed ``"section.key"``."""
+    notes: dict[str, str] = {}
+    section = ""
+    pending: list[str] = []
+    for raw in text.splitlines():
+        line = raw.strip()
+        if not line:
+            pending = []
+            continue
+        m = re.match(r"^\[([A-Za-z0-9_.\-]+)\]\s*(#.*)?$", line)
+        if m:
+            section, pending = m.group(1), []
+            continue
+        if line.startswith("#"):
+            pending.append(line.lstrip("#").strip())
+            continue
+        m = re.match(r"^([A-Za-z0-9_\-]+)\s*=(.*)$", line)
+        if m:
+            key, rest = m.group(1), m.group(2)
+            trailing = re.sub(r"^\[[^\]]*\]\s*", "", _trailing_comment(rest))
+            parts = [p for p in (*pending, trailing) if p]
+            if parts:
+                notes[f"{section}.{key}" if section else key] = " ".join(parts)
+        pending = []
+    return notes
+
+
+def _trailing_comment(rest: str) -> str:
+    """The comment after a TOML value on one line (ignores '#' inside strings)."""
+    in_str: str | None = None
+    for i, ch in enumerate(rest):
+        if in_str:
+            if ch == in_str:
+                in_str = None
+        elif ch in "\"'":
+            in_str = ch
+        elif ch == "#":
+            return rest[i + 1 :].strip()
+    return ""
+
+
+def _is_number(v: Any) -> bool:
+    return isinstance(v, int | float) and not isinstance(v, bool)
+
+
+def _type_name(v: Any) -> str:
+    if isinstance(v, bool):
+        return "boolean"
+    if isinstance(v, str):
+        return f"string {v!r}"
+    if isinstance(v, list):
+        return "list"
+    if isinstance(v, dict):
+        return "table"
+    return type(v).__name__
+
+
+def _check_scalar(name: str, f: Field, v: Any) -> Any:
+    """Validate one scalar value of field ``f``; return it converted."""
+    if f.kind == "str":
+        if not isinstance(v, str):
+            raise RigError(f"{name}: expected a string, got {_type_name(v)}", name)
+        out: Any = v
+    elif f.kind == "int":
+        if isinstance(v, float) and v.is_integer():
+            v = int(v)
+        if not isinstance(v, int) or isinstance(v, bool):
+            raise RigError(f"{name}: expected an integer, got {_type_name(v)}", name)
+        out = v
+    else:
+        if not _is_number(v):
+            raise RigError(f"{name}: expected a number, got {_type_name(v)}", name)
+        out = float(v)
+        if not math.isfinite(out):
+            raise RigError(f"{name}: must be finite, got {out}", name)
+    if f.check == "positive" and not out > 0:
+        raise RigError(f"{name}: must be positive, got {out} {f.unit}".rstrip(), name)
+    if f.check == "nonneg" and not out >= 0:
+        raise RigError(f"{name}: must not be negative, got {out} {f.unit}".rstrip(), name)
+    if f.check == "ge1" and not out >= 1:
+        raise RigError(f"{name}: must be at least 1, got {out}", name)
+    if f.check == "choice" and out not in f.choices:
+        allowed = ", ".join(repr(c) for c in f.choices)
+        raise RigError(f"{name}: must be one of {allowed}, got {out!r}", name)
+    return out
+
+
+def _points(name: str, v: Any) -> np.ndarray:
+    if not isinstance(v, list) or not v:
+        raise RigError(f"{name}: expected a list of [x, y] pairs, got {_type_name(v)}", name)
+    pts = []
+    for i, p in enumerate(v, start=1):
+        if not (isinstance(p, list) and len(p) == 2 and all(_is_number(c) for c in p)):
+            raise RigError(f"{name}: entry {i} must be a pair of numbers [x, y], got {p!r}", name)
+        if not all(math.isfinite(float(c)) for c in p):
+            raise RigError(f"{name}: entry {i} must be finite, got {p!r}", name)
+        pts.append([float(p[0]), float(p[1])])
+    return np.array(pts, dtype=float)
+
+
+def rig_from_dict(data: dict, source: str = "", notes: dict | None = None) -> Rig:
+    """Validate a rig description given as nested dicts (the parsed TOML).
+
+    Parameters
+    ----------
+    data : dict
+        Parsed rig file (see the module docstring for the keys).
+    source : str, optional
+        Where it came from, for messages.
+    notes : dict, optional
+        ``"section.key" -> text`` notes to keep with the rig.
+
+    Returns
+    -------
+    Rig
+
+    Raises
+    ------
+    RigError
+        On any missing, unknown, mistyped or out-of-range value.
+    """
+    if not isinstance(data, dict):
+        raise RigError("rig: expected a table of sections")
+    for key in data:
+        if key not in SCHEMA and key not in TOP_LEVEL:
+            known = ", ".join([*TOP_LEVEL, *SCHEMA])
+            raise RigError(f"unknown key '{key}' at top level (known: {known})", key)
+    for key in TOP_LEVEL:
+        if key in data and not isinstance(data[key], str):
+            raise RigError(f"{key}: expected a string, got {_type_name(data[key])}", key)
+
+    # structure: sections present, keys known
+    for sec, fields in SCHEMA.items():
+        if sec not in data:
+            raise RigError(f"missing section [{sec}]", sec)
+        table = data[sec]
+        if not isinstance(table, dict):
+            raise RigError(f"{sec}: expected a table, got {_type_name(table)}", sec)
+        for key in table:
+            if key not in fields:
+                known = ", ".join(fields)
+                raise RigError(f"unknown key '{sec}.{key}' (known: {known})", f"{sec}.{key}")
+        for key, f in fields.items():
+            if f.required and key not in table:
+                raise RigError(f"missing key '{sec}.{key}' ({f.doc}, {f.unit})", f"{sec}.{key}")
+
+    anchors = _points("cables.anchors", data["cables"]["anchors"])
+    attachments = _points("cables.attachments", data["cables"]["attachments"])
+    n = anchors.shape[0]
+    if n < 3:
+        raise RigError(f"cables.anchors: a planar rig needs at least 3 cables, got {n}",
+                       "cables.anchors")
+    if attachments.shape[0] != n:
+        raise RigError(
+            f"cables.attachments has {attachments.shape[0]} entries but cables.anchors has {n}",
+            "cables.attachments",
+        )
+
+    values: dict[str, Any] = {}
+    for sec, fields in SCHEMA.items():
+        for key, f in fields.items():
+            name = f"{sec}.{key}"
+            if f.kind == "points" or key not in data[sec]:
+                continue
+            raw = data[sec][key]
+            if f.per_cable:
+                items = raw if isinstance(raw, list) else [raw]
+                if isinstance(raw, list) and len(raw) != n:
+                    raise RigError(
+                        f"{name} has {len(raw)} values but there are {n} cables "
+                        "(give one value for all, or one per cable)",
+                        name,
+                    )
+                conv = [_check_scalar(name, f, v) for v in items]
+                if len(conv) == 1:
+                    conv = conv * n
+                if f.kind == "str":
+                    values[_ATTR[(sec, key)]] = tuple(conv)
+                else:
+                    dtype = int if f.kind == "int" else float
+                    values[_ATTR[(sec, key)]] = _readonly(np.array(conv, dtype=dtype))
+            else:
+                values[_ATTR[(sec, key)]] = _check_scalar(name, f, raw)
+
+    # cross-field checks
+    B, A = values["frame_width"], values["frame_height"]
+    b, a = values["platform_width"], values["platform_height"]
+    tol = GEOMETRY_RTOL * max(A, B)
+    if b > B or a > A:
+        raise RigError(
+            f"platform: a {b:g} x {a:g} m platform does not fit inside the {B:g} x {A:g} m frame",
+            "platform.width" if b > B else "platform.height",
+        )
+    for i in range(n):
+        for j in range(i + 1, n):
+            if np.linalg.norm(anchors[i] - anchors[j]) <= tol:
+                raise RigError(
+                    f"cables.anchors: cables {i + 1} and {j + 1} share the anchor "
+                    f"({anchors[i, 0]:g}, {anchors[i, 1]:g}) m",
+                    "cables.anchors",
+                )
+    for i, (x, y) in enumerate(anchors):
+        if not (-tol <= x <= B + tol and -tol <= y <= A + tol):
+            raise RigError(
+                f"cables.anchors: anchor {i + 1} at ({x:g}, {y:g}) m lies outside the "
+                f"{B:g} x {A:g} m frame",
+                "cables.anchors",
+            )
+    for i, (x, y) in enumerate(attachments):
+        if abs(x) > b / 2 + tol or abs(y) > a / 2 + tol:
+            raise RigError(
+                f"cables.attachments: attachment {i + 1} at ({x:g}, {y:g}) m lies outside the "
+                f"{b:g} x {a:g} m platform (platform coordinates, centre at 0)",
+                "cables.attachments",
+            )
+    if np.any(values["voltage_drop"] >= values["supply_voltage"]):
+        raise RigError("driver.voltage_drop: must be below driver.supply_voltage",
+                       "driver.voltage_drop")
+
+    t_max_given = "t_max" in values
+    if not t_max_given:
+        values["t_max"] = _readonly(
+            values["torque_limit"] * values["gear_ratio"] / values["pulley_radius"]
+        )
+    if np.any(values["t_max"] <= values["t_min"]):
+        raise RigError("cables.t_max: must be above cables.t_min for every cable",
+                       "cables.t_max")
+
+    known_notes = {f"{s}.{k}" for s, fs in SCHEMA.items() for k in fs} | set(TOP_LEVEL)
+    kept = {k: v for k, v in (notes or {}).items() if k in known_notes}
+    return Rig(
+        name=data.get("name", Path(source).stem if source else "rig"),
+        description=data.get("description", ""),
+        anchors=_readonly(anchors),
+        attachments=_readonly(attachments),
+        t_max_given=t_max_given,
+        notes=kept,
+        source=source,
+        **values,
+    )
+
+
+# --------------------------------------------------------------------------------------------
+# writing
+# --------------------------------------------------------------------------------------------
+
+
+def rig_to_dict(rig: Rig) -> dict:
+    """The rig as nested dicts in file form (per-cable values collapsed when all equal).
+
+    Parameters
+    ----------
+    rig : Rig
+
+    Returns
+    -------
+    dict
+        Sections and keys as in the rig file; values are plain Python numbers, strings, lists.
+    """
+    out: dict[str, Any] = {"name": rig.name}
+    if rig.description:
+        out["description"] = rig.description
+    for sec, fields in SCHEMA.items():
+        table: dict[str, Any] = {}
+        for key, f in fields.items():
+            if key == "t_max" and not rig.t_max_given:
+                continue
+            v = rig.value(sec, key)
+            if f.kind == "points":
+                table[key] = [[float(c) for c in p] for p in v]
+            elif f.per_cable:
+                vals = list(v) if f.kind == "str" else v.tolist()
+                table[key] = vals[0] if all(x == vals[0] for x in vals) else vals
+            else:
+                table[key] = v
+        out[sec] = table
+    return out
+
+
+def _fmt(v: Any) -> str:
+    if isinstance(v, str):
+        return '"' + v.replace("\\", "\\\\").replace('"', '\\"') + '"'
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, int):
+        return str(v)
+    if isinstance(v, float):
+        return repr(v)
+    if isinstance(v, list):
+        return "[" + ", ".join(_fmt(x) for x in v) + "]"
+    raise TypeError(type(v))
+
+
+def rig_to_toml(rig: Rig) -> str:
+    """A complete rig file for ``rig``, with units and each value's note as comments.
+
+    Parameters
+    ----------
+    rig : Rig
+
+    Returns
+    -------
+    str
+        TOML text that :func:`load_rig` reads back into an equal rig.
+    """
+    d = rig_to_dict(rig)
+    lines = [f"# cablescaffold rig file (SI units); written from {rig.source or rig.name}", ""]
+    name_note = rig.notes.get("name", "")
+    lines.append(f"name = {_fmt(d['name'])}" + (f"  # {name_note}" if name_note else ""))
+    if "description" in d:
+        lines.append(f"description = {_fmt(d['description'])}")
+    for sec, fields in SCHEMA.items():
+        lines.append("")
+        lines.append(f"[{sec}]")
+        for key, f in fields.items():
+            if key not in d[sec]:
+                lines.append(f"# {key}: {f.doc} ({f.unit}); omitted, so derived")
+                continue
+            note = rig.notes.get(f"{sec}.{key}", "")
+            unit = f"[{f.unit}] " if f.unit and f.unit != "1" else ""
+            comment = f"{unit}{note}".strip() or f.doc
+            lines.append(f"{key} = {_fmt(d[sec][key])}  # {comment}")
+    return "\n".join(lines) + "\n"
