@@ -1,0 +1,214 @@
+"""Compiled per-pose kernels (numba) for the hot paths: statics over many poses, and later the
+plant and controllers of the closed-loop simulation.
+
+These are the same formulas as :mod:`cablescaffold.kinematics` and :mod:`cablescaffold.statics`
+written per pose, compiled, so that a batch of a million poses or a simulation step costs
+nanoseconds; the tests check them against the array versions and against the physics.
+All inputs SI; arrays are float64.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+# as in statics: feasibility tolerance on tensions (N) and relative null-space threshold
+TENSION_TOL = 1e-9
+NULL_RTOL = 1e-10
+
+METHOD_CODES = {"min": 0, "mid": 1, "closest": 2}
+
+
+@njit(cache=True, fastmath=False)
+def structure_matrix_pose(anchors, attachments, x, y, th, W, L):
+    """Fill ``W`` (3, n) and lengths ``L`` (n,) for one pose (x, y, th) in (m, m, rad)."""
+    c = math.cos(th)
+    s = math.sin(th)
+    n = anchors.shape[0]
+    for i in range(n):
+        ox = c * attachments[i, 0] - s * attachments[i, 1]
+        oy = s * attachments[i, 0] + c * attachments[i, 1]
+        dx = anchors[i, 0] - (x + ox)
+        dy = anchors[i, 1] - (y + oy)
+        li = math.sqrt(dx * dx + dy * dy)
+        ux = dx / li
+        uy = dy / li
+        W[0, i] = ux
+        W[1, i] = uy
+        W[2, i] = ox * uy - oy * ux
+        L[i] = li
+
+
+@njit(cache=True)
+def _det3(W, i, j, k):
+    return (
+        W[0, i] * (W[1, j] * W[2, k] - W[1, k] * W[2, j])
+        - W[0, j] * (W[1, i] * W[2, k] - W[1, k] * W[2, i])
+        + W[0, k] * (W[1, i] * W[2, j] - W[1, j] * W[2, i])
+    )
+
+
+@njit(cache=True)
+def tensions4_pose(W, w, lo, hi, method, prev, t, h):
+    """Tension distribution of a 4-cable platform at one pose.
+
+    Parameters
+    ----------
+    W : (3, 4) structure matrix
+    w : (3,) external wrench, (N, N, N*m)
+    lo, hi : (4,) tension bounds, N
+    method : int, 0 = min total tension, 1 = interval midpoint, 2 = closest to ``prev``
+    prev : (4,) previous tensions, N (used by method 2)
+    t : (4,) output tensions, N
+    h : (4,) output unit null-space vector (sum(h) >= 0)
+
+    Returns
+    -------
+    feasible : bool
+    closure : bool
+    reason : int (0 feasible, 1 empty interval, 2 forced below t_min, 3 forced above t_max,
+        4 singular)
+    lam_lo, lam_hi : float, N, null-space interval
+    margin : float, N, largest achievable min distance from the bounds
+    """
+    h[0] = _det3(W, 1, 2, 3)
+    h[1] = -_det3(W, 0, 2, 3)
+    h[2] = _det3(W, 0, 1, 3)
+    h[3] = -_det3(W, 0, 1, 2)
+    scale = 0.0
+    for r in range(3):
+        for i in range(4):
+            scale = max(scale, abs(W[r, i]))
+    hn = math.sqrt(h[0] ** 2 + h[1] ** 2 + h[2] ** 2 + h[3] ** 2)
+    if hn <= NULL_RTOL * max(scale**3, 1e-300):
+        for i in range(4):
+            t[i] = np.nan
+            h[i] = np.nan
+        return False, False, 4, np.nan, np.nan, -np.inf
+    hs = 0.0
+    for i in range(4):
+        h[i] /= hn
+        hs += h[i]
+    if hs < 0:
+        for i in range(4):
+            h[i] = -h[i]
+        hs = -hs
+    # particular solution t_p = W^T y with (W W^T) y = -w (orthogonal to h)
+    a = b = c = d = e = f = 0.0
+    for i in range(4):
+        a += W[0, i] * W[0, i]
+        b += W[0, i] * W[1, i]
+        c += W[0, i] * W[2, i]
+        d += W[1, i] * W[1, i]
+        e += W[1, i] * W[2, i]
+        f += W[2, i] * W[2, i]
+    A0 = d * f - e * e
+    A1 = c * e - b * f
+    A2 = b * e - c * d
+    A4 = a * f - c * c
+    A5 = b * c - a * e
+    A8 = a * d - b * b
+    det = a * A0 + b * A1 + c * A2
+    y0 = -(A0 * w[0] + A1 * w[1] + A2 * w[2]) / det
+    y1 = -(A1 * w[0] + A4 * w[1] + A5 * w[2]) / det
+    y2 = -(A2 * w[0] + A5 * w[1] + A8 * w[2]) / det
+    tp0 = W[0, 0] * y0 + W[1, 0] * y1 + W[2, 0] * y2
+    tp1 = W[0, 1] * y0 + W[1, 1] * y1 + W[2, 1] * y2
+    tp2 = W[0, 2] * y0 + W[1, 2] * y1 + W[2, 2] * y2
+    tp3 = W[0, 3] * y0 + W[1, 3] * y1 + W[2, 3] * y2
+    tp = (tp0, tp1, tp2, tp3)
+    lam_lo = -np.inf
+    lam_hi = np.inf
+    below = False
+    above = False
+    closure = True
+    flat_min = np.inf
+    for i in range(4):
+        hi_ = h[i]
+        if hi_ <= NULL_RTOL:
+            closure = False
+        if abs(hi_) <= NULL_RTOL:
+            if tp[i] < lo[i] - TENSION_TOL:
+                below = True
+            if tp[i] > hi[i] + TENSION_TOL:
+                above = True
+            flat_min = min(flat_min, min(tp[i] - lo[i], hi[i] - tp[i]))
+            continue
+        l1 = (lo[i] - tp[i]) / hi_
+        l2 = (hi[i] - tp[i]) / hi_
+        if hi_ > 0:
+            lam_lo = max(lam_lo, l1)
+            lam_hi = min(lam_hi, l2)
+        else:
+            lam_lo = max(lam_lo, l2)
+            lam_hi = min(lam_hi, l1)
+    empty = lam_lo > lam_hi + TENSION_TOL
+    # margin: min over (rising j, falling k) crossings (see statics._max_min_margin)
+    margin = np.inf
+    lam_m = 0.0
+    for j in range(4):
+        aj = abs(h[j])
+        if aj <= NULL_RTOL:
+            continue
+        up = tp[j] - lo[j] if h[j] > 0 else hi[j] - tp[j]
+        for k in range(4):
+            ak = abs(h[k])
+            if ak <= NULL_RTOL:
+                continue
+            down = hi[k] - tp[k] if h[k] > 0 else tp[k] - lo[k]
+            v = (up * ak + down * aj) / (aj + ak)
+            if v < margin:
+                margin = v
+                lam_m = (down - up) / (aj + ak)
+    margin = min(margin, flat_min)
+    feasible = not (empty or below or above)
+    if feasible:
+        if method == 0:
+            lam = lam_lo if hs >= 0 else lam_hi
+        elif method == 1:
+            lam = 0.5 * (lam_lo + lam_hi)
+        else:
+            lam = 0.0
+            for i in range(4):
+                lam += h[i] * (prev[i] - tp[i])
+            lam = min(max(lam, lam_lo), lam_hi)
+    else:
+        lam = lam_m
+    for i in range(4):
+        t[i] = tp[i] + lam * h[i]
+    reason = 0
+    if empty:
+        reason = 1
+    if below:
+        reason = 2
+    if above:
+        reason = 3
+    return feasible, closure, reason, lam_lo, lam_hi, margin
+
+
+@njit(cache=True)
+def tensions4_batch(poses, wrenches, anchors, attachments, lo, hi, method, prevs,
+                    T, H, feasible, closure, reason, interval, margin):
+    """:func:`tensions4_pose` over poses (N, 3) with wrenches (N, 3) and prevs (N, 4);
+    fills the output arrays T, H (N, 4), feasible, closure (N,) bool, reason (N,) int,
+    interval (N, 2), margin (N,)."""
+    N = poses.shape[0]
+    W = np.empty((3, 4))
+    L = np.empty(4)
+    t = np.empty(4)
+    h = np.empty(4)
+    for k in range(N):
+        structure_matrix_pose(anchors, attachments, poses[k, 0], poses[k, 1], poses[k, 2],
+                              W, L)
+        f, c, r, a, b, m = tensions4_pose(W, wrenches[k], lo, hi, method, prevs[k], t, h)
+        for i in range(4):
+            T[k, i] = t[i]
+            H[k, i] = h[i]
+        feasible[k] = f
+        closure[k] = c
+        reason[k] = r
+        interval[k, 0] = a
+        interval[k, 1] = b
+        margin[k] = m

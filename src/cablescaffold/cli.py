@@ -1,0 +1,285 @@
+"""Command line: parse, call, print. No physics here.
+
+Every command takes ``--rig NAME|PATH`` (default ``paper``) and, where it prints results,
+``--json`` (SI values). Bad input prints one line on stderr and exits with code 2.
+Heavy modules are imported inside the commands so ``cablescaffold ik`` starts fast.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import sys
+from pathlib import Path
+from typing import Annotated
+
+import typer
+
+from .errors import InputError
+
+app = typer.Typer(
+    name="cablescaffold",
+    help="Design, simulate and drive planar cable-suspended platforms "
+    "(built-in rig 'paper': the movable scaffold prototype).",
+    add_completion=False,
+    pretty_exceptions_enable=False,
+    no_args_is_help=True,
+    context_settings={"help_option_names": ["-h", "--help"]},
+)
+rig_app = typer.Typer(help="Rig descriptions: show a preset or a rig file.", no_args_is_help=True)
+app.add_typer(rig_app, name="rig")
+
+# Let negative numbers through as arguments (``ik 0.1 0.2 -0.3``).
+NUMERIC = {"ignore_unknown_options": True, "allow_interspersed_args": True}
+
+RigOpt = Annotated[str, typer.Option("--rig", help="Preset name or rig TOML file.")]
+JsonOpt = Annotated[bool, typer.Option("--json", help="Print JSON (SI units).")]
+DegOpt = Annotated[bool, typer.Option("--deg", help="Angles in degrees instead of radians.")]
+
+
+class UsageError(InputError):
+    """A command-line value that cannot be used."""
+
+
+def _number(text: str, name: str) -> float:
+    try:
+        v = float(text)
+    except ValueError:
+        raise UsageError(f"{name}: expected a number, got {text!r}") from None
+    if not math.isfinite(v):
+        raise UsageError(f"{name}: must be finite, got {text!r}")
+    return v
+
+
+def _load(rig: str):
+    from .rig import load_rig
+
+    return load_rig(rig)
+
+
+def _emit_json(obj) -> None:
+    typer.echo(json.dumps(obj, indent=2))
+
+
+def _pose_args(x: str, y: str, theta: str, deg: bool) -> list[float]:
+    th = _number(theta, "THETA")
+    return [_number(x, "X"), _number(y, "Y"), math.radians(th) if deg else th]
+
+
+def _fmt_list(values, unit: str, digits: int = 6) -> str:
+    return ", ".join(f"{v:.{digits}g}" for v in values) + f" {unit}"
+
+
+@app.command(context_settings=NUMERIC)
+def ik(
+    x: Annotated[str, typer.Argument(help="Platform x, m.")],
+    y: Annotated[str, typer.Argument(help="Platform y, m.")],
+    theta: Annotated[str, typer.Argument(help="Platform angle, rad (deg with --deg).")],
+    rig: RigOpt = "paper",
+    deg: DegOpt = False,
+    as_json: JsonOpt = False,
+) -> None:
+    """Cable lengths for a pose (inverse kinematics)."""
+    from .kinematics import cable_lengths
+
+    r = _load(rig)
+    pose = _pose_args(x, y, theta, deg)
+    lengths = cable_lengths(r, pose)
+    if as_json:
+        _emit_json({"pose": pose, "lengths": lengths.tolist()})
+        return
+    typer.echo(f"pose: x = {pose[0]:g} m, y = {pose[1]:g} m, theta = {pose[2]:g} rad")
+    for i, v in enumerate(lengths, start=1):
+        typer.echo(f"  l{i} = {v:.6f} m")
+
+
+@app.command(context_settings=NUMERIC)
+def fk(
+    lengths: Annotated[list[str], typer.Argument(help="Cable lengths l1 ... ln, m.")],
+    rig: RigOpt = "paper",
+    cables: Annotated[
+        str | None,
+        typer.Option(help="Comma-separated 1-based cable numbers the lengths belong to "
+                     "(at least 3), e.g. 1,2,3."),
+    ] = None,
+    tol: Annotated[float, typer.Option(help="Largest RMS length residual, m.")] = 1e-6,
+    as_json: JsonOpt = False,
+) -> None:
+    """Pose from cable lengths (forward kinematics, least squares over all given)."""
+    from .kinematics import forward_kinematics
+
+    r = _load(rig)
+    vals = [_number(v, f"L{i}") for i, v in enumerate(lengths, start=1)]
+    sel = None
+    if cables is not None:
+        try:
+            sel = [int(c) - 1 for c in cables.split(",") if c.strip()]
+        except ValueError:
+            raise UsageError(f"--cables: expected numbers like 1,2,3, got {cables!r}") from None
+        if any(c < 0 or c >= r.n for c in sel):
+            raise UsageError(f"--cables: cable numbers must be 1..{r.n}")
+    elif len(vals) != r.n:
+        raise UsageError(
+            f"expected {r.n} lengths for rig '{r.name}', got {len(vals)} "
+            "(or name the cables with --cables)"
+        )
+    if not math.isfinite(tol) or tol <= 0:
+        raise UsageError(f"--tol: must be positive, got {tol}")
+    res = forward_kinematics(r, vals, cables=sel, tol=tol)
+    pose = res.pose.tolist()
+    if not bool(res.consistent):
+        raise InputError(
+            f"lengths: no pose fits these cable lengths (RMS residual {float(res.rms):.3g} m "
+            f"> tolerance {tol:.3g} m)"
+        )
+    if as_json:
+        _emit_json({"pose": pose, "lengths": vals, "residual": res.residual.tolist(),
+                    "rms_residual": float(res.rms)})
+        return
+    typer.echo(f"pose: x = {pose[0]:.6f} m, y = {pose[1]:.6f} m, theta = {pose[2]:.6f} rad")
+    typer.echo(f"RMS length residual: {float(res.rms):.3g} m")
+
+
+@app.command(context_settings=NUMERIC)
+def tensions(
+    x: Annotated[str, typer.Argument(help="Platform x, m.")],
+    y: Annotated[str, typer.Argument(help="Platform y, m.")],
+    theta: Annotated[str, typer.Argument(help="Platform angle, rad (deg with --deg).")],
+    rig: RigOpt = "paper",
+    deg: DegOpt = False,
+    method: Annotated[str, typer.Option(help="min (default), mid or closest.")] = "min",
+    as_json: JsonOpt = False,
+) -> None:
+    """Cable tensions holding the platform still under gravity."""
+    from .kinematics import cable_lengths
+    from .statics import METHODS
+    from .workspace import evaluate_poses
+
+    if method not in ("min", "mid"):
+        if method in METHODS:
+            raise UsageError("--method: 'closest' needs a previous solution; use min or mid")
+        raise UsageError(f"--method: must be min or mid, got {method!r}")
+    r = _load(rig)
+    pose = _pose_args(x, y, theta, deg)
+    from .statics import tensions as solve
+
+    res = solve(r, pose, method=method)
+    ev = evaluate_poses(r, pose)
+    feasible = bool(ev.feasible)
+    t = [float(v) for v in res.tensions]
+    out = {
+        "pose": pose,
+        "lengths": cable_lengths(r, pose).tolist(),
+        "tensions": t,
+        "feasible": feasible,
+        "wrench_closure": bool(ev.wrench_closure),
+        "slack": res.slack_cables if feasible else [],
+        "margin": float(res.margin),
+        "reason": ev.why(0) if not feasible else "feasible",
+    }
+    if as_json:
+        _emit_json(out)
+        return
+    typer.echo(f"pose: x = {pose[0]:g} m, y = {pose[1]:g} m, theta = {pose[2]:g} rad")
+    for i, v in enumerate(t, start=1):
+        typer.echo(f"  T{i} = {v:.4f} N")
+    typer.echo(f"feasible: {'yes' if feasible else 'no: ' + out['reason']}")
+    typer.echo(f"wrench closure: {'yes' if out['wrench_closure'] else 'no'}")
+    slack = ", ".join(str(s) for s in out["slack"]) or "none"
+    typer.echo(f"cables at their lower bound: {slack}")
+    typer.echo(f"tension margin: {out['margin']:.4g} N")
+
+
+@app.command()
+def workspace(
+    out: Annotated[Path, typer.Option("--out", help="PNG file to write.")],
+    rig: RigOpt = "paper",
+    theta: Annotated[str, typer.Option(help="Platform angle, rad (deg with --deg).")] = "0",
+    theta_max: Annotated[
+        str | None,
+        typer.Option(help="Evaluate every angle from --theta to this one (same unit)."),
+    ] = None,
+    deg: DegOpt = False,
+    resolution: Annotated[int, typer.Option(help="Grid points per axis.")] = 200,
+    as_json: JsonOpt = False,
+) -> None:
+    """Map where the platform can be held: feasibility, wrench closure, tension margin."""
+    th = _number(theta, "--theta")
+    th_max = None if theta_max is None else _number(theta_max, "--theta-max")
+    if deg:
+        th = math.radians(th)
+        th_max = None if th_max is None else math.radians(th_max)
+    if resolution < 2 or resolution > 4000:
+        raise UsageError(f"--resolution: must be 2..4000, got {resolution}")
+    if out.suffix.lower() != ".png":
+        raise UsageError(f"--out: expected a .png file name, got '{out}'")
+    if not out.parent.exists():
+        raise UsageError(f"--out: folder '{out.parent}' does not exist")
+    if th_max is not None and th_max < th:
+        raise UsageError("--theta-max: must not be below --theta")
+    from .workspace import workspace_map
+
+    r = _load(rig)
+    wmap = (workspace_map(r, theta=th, resolution=resolution) if th_max is None
+            else workspace_map(r, theta_range=(th, th_max), resolution=resolution))
+    from .plots import plot_workspace, save_figure
+
+    fig = plot_workspace(wmap)
+    save_figure(fig, out)
+    summary = wmap.to_dict() | {"out": str(out)}
+    if as_json:
+        _emit_json(summary)
+        return
+    typer.echo(f"workspace of rig '{r.name}' written to {out}")
+    typer.echo(f"  statically feasible: {100 * wmap.feasible_fraction:.1f} % of the frame")
+    typer.echo(f"  wrench closure:      {100 * wmap.closure_fraction:.1f} % of the frame")
+
+
+@rig_app.command("show")
+def rig_show(
+    name: Annotated[str, typer.Argument(help="Preset name or rig TOML file.")] = "paper",
+    toml: Annotated[bool, typer.Option("--toml", help="Print a complete rig file.")] = False,
+    as_json: JsonOpt = False,
+) -> None:
+    """Print a rig readably, or as a rig file to start your own from."""
+    from .rig import SCHEMA, rig_to_dict, rig_to_toml
+
+    r = _load(name)
+    if toml:
+        typer.echo(rig_to_toml(r), nl=False)
+        return
+    d = rig_to_dict(r)
+    if as_json:
+        _emit_json(d)
+        return
+    typer.echo(f"rig '{r.name}' ({r.n} cables) from {r.source}")
+    if r.description:
+        typer.echo(f"  {r.description}")
+    for sec, fields in SCHEMA.items():
+        typer.echo(f"[{sec}]")
+        for key, f in fields.items():
+            v = d[sec].get(key)
+            if v is None:
+                v = r.value(sec, key).tolist()
+                shown = f"{v[0]:g} (derived)" if all(x == v[0] for x in v) else f"{v} (derived)"
+            else:
+                shown = json.dumps(v)
+            unit = "" if f.unit in ("", "1") else f" {f.unit}"
+            typer.echo(f"  {key:18s} {shown}{unit}")
+    typer.echo("derived:")
+    typer.echo(f"  winch inertia      {r.winch_inertia[0]:.4g} kg*m^2 (pulley + rotor * N^2)")
+    typer.echo(f"  t_max              {r.t_max[0]:.4g} N")
+    typer.echo(f"  encoder            {r.counts_per_meter[0]:.1f} counts/m of cable")
+
+
+def main() -> None:
+    """Console entry point: run the app, turning bad input into exit code 2."""
+    try:
+        app()
+    except InputError as exc:
+        typer.echo(f"error: {exc}", err=True)
+        sys.exit(2)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,318 @@
+"""Statics: cable tension distribution, wrench closure, slack cables.
+
+For a pose and an external wrench ``w`` on the platform (gravity by default) the tensions solve
+``W t + w = 0`` with ``t_min <= t <= t_max`` (``W`` from :func:`kinematics.structure_matrix`).
+
+* ``n = 3``: one solution, feasible or not.
+* ``n = 4`` (one degree of redundancy): ``t = t_p + lam h`` with ``h`` spanning the null space
+  of ``W`` (the generalised cross product of its rows); every bound is an interval of ``lam``,
+  and their intersection is exact. Vectorised over poses.
+* ``n > 4``: a linear or quadratic program per pose (scipy).
+
+Methods of choosing one solution: ``"min"`` (least total tension, the default: the paper's "one
+cord unloaded", a cable sits at its lower bound), ``"mid"`` (the centre of the feasible
+interval; for ``n > 4`` the solution farthest from every bound), ``"closest"`` (nearest to a
+previous solution, for continuity along a path).
+
+Wrench closure: positive tensions can balance any wrench, i.e. ``W`` has rank 3 and a strictly
+positive null-space vector exists.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ._kernels import NULL_RTOL, TENSION_TOL
+from .errors import InputError
+from .kinematics import structure_matrix
+from .rig import Rig
+
+__all__ = ["TensionResult", "tensions", "wrench_closure", "METHODS",
+           "REASONS", "gravity_wrench"]
+
+METHODS = ("min", "mid", "closest")
+
+# TENSION_TOL: feasibility tolerance on tensions, N (round-off on W t for tensions up to 1e3 N
+# is about 1e-12 N). NULL_RTOL: relative size below which a null-space component counts as
+# zero, and below which W counts as rank deficient. Shared with the compiled kernels.
+
+# A cable counts as slack (at its lower bound) within this fraction of max(1 N, t_max).
+SLACK_RTOL = 1e-7
+
+# Reason codes of an infeasible result (per pose).
+REASONS = {
+    0: "feasible",
+    1: "empty interval: the lower bound of one cable and the upper bound of another conflict",
+    2: "a cable outside the null space is forced below t_min",
+    3: "a cable outside the null space is forced above t_max",
+    4: "singular structure matrix: the cables cannot balance the wrench at this pose",
+    5: "no solution of the tension program",
+}
+
+
+def gravity_wrench(rig: Rig) -> np.ndarray:
+    """Gravity wrench on the platform, shape (3,), (N, N, N*m)."""
+    return rig.weight
+
+
+@dataclass(frozen=True)
+class TensionResult:
+    """Tension distribution for one pose or a batch of poses.
+
+    Attributes
+    ----------
+    tensions : ndarray, shape (..., n), N
+        Chosen tensions (the least-violating choice where infeasible; NaN where singular).
+    feasible : ndarray of bool, shape (...)
+        Whether tensions within [t_min, t_max] balance the wrench.
+    wrench_closure : ndarray of bool, shape (...)
+        Whether the pose is in the wrench-closure workspace.
+    slack : ndarray of bool, shape (..., n)
+        Cables at their lower bound in the chosen solution.
+    reason : ndarray of int, shape (...)
+        0 when feasible, else a key of :data:`REASONS`.
+    interval : ndarray, shape (..., 2), N
+        ``(lam_lo, lam_hi)`` of the null-space coordinate (n = 4; NaN otherwise).
+    null_vector : ndarray, shape (..., n)
+        Unit null-space vector ``h`` of ``W`` (n = 4; NaN otherwise), sign fixed so that
+        ``sum(h) >= 0``.
+    margin : ndarray, shape (...), N
+        Largest achievable distance of every tension from its bounds,
+        ``max over solutions of min_i min(t_i - t_min_i, t_max_i - t_i)``; negative where
+        infeasible (by how much the bounds are missed).
+    method : str
+    """
+
+    tensions: np.ndarray
+    feasible: np.ndarray
+    wrench_closure: np.ndarray
+    slack: np.ndarray
+    reason: np.ndarray
+    interval: np.ndarray
+    null_vector: np.ndarray
+    margin: np.ndarray
+    method: str
+
+    @property
+    def slack_cables(self) -> list:
+        """1-based numbers of the cables at their lower bound (a list per pose for batches)."""
+        s = np.asarray(self.slack)
+        if s.ndim == 1:
+            return [int(i) + 1 for i in np.flatnonzero(s)]
+        return [[int(i) + 1 for i in np.flatnonzero(row)] for row in s.reshape(-1, s.shape[-1])]
+
+    @property
+    def why(self):
+        """Reason text (a string for one pose, a list for a batch)."""
+        r = np.asarray(self.reason)
+        if r.ndim == 0:
+            return REASONS[int(r)]
+        return [REASONS[int(v)] for v in r.ravel()]
+
+
+def _bounds(rig: Rig, t_min, t_max) -> tuple[np.ndarray, np.ndarray]:
+    lo = rig.t_min if t_min is None else np.broadcast_to(np.asarray(t_min, float), (rig.n,))
+    hi = rig.t_max if t_max is None else np.broadcast_to(np.asarray(t_max, float), (rig.n,))
+    lo, hi = np.ascontiguousarray(lo, float), np.ascontiguousarray(hi, float)
+    if np.any(~np.isfinite(lo)) or np.any(np.asarray(hi) <= lo):
+        raise InputError("t_min/t_max: need finite t_min < t_max for every cable", "t_min")
+    return np.asarray(lo, float), np.asarray(hi, float)
+
+
+def tensions(
+    rig: Rig,
+    pose,
+    wrench=None,
+    method: str = "min",
+    previous=None,
+    t_min=None,
+    t_max=None,
+) -> TensionResult:
+    """Tension distribution that balances ``wrench`` at ``pose`` within the tension bounds.
+
+    Parameters
+    ----------
+    rig : Rig
+    pose : array_like, shape (..., 3), (m, m, rad)
+    wrench : array_like, shape (3,) or (..., 3), (N, N, N*m), optional
+        External wrench on the platform (force x, y and moment); default gravity.
+    method : {"min", "mid", "closest"}
+        Choice among feasible solutions (see the module docstring).
+    previous : array_like, shape (..., n), N
+        Previous tensions, required for ``method="closest"``.
+    t_min, t_max : array_like, shape (n,), N, optional
+        Bounds overriding the rig's.
+
+    Returns
+    -------
+    TensionResult
+
+    Examples
+    --------
+    >>> from cablescaffold import load_rig
+    >>> res = tensions(load_rig("paper"), [0.15, 0.35, 0.0])
+    >>> bool(res.feasible), res.slack_cables  # a lower cord unloads, not an upper one
+    (True, [4])
+    """
+    if method not in METHODS:
+        raise InputError(f"method: must be one of {', '.join(METHODS)}, got {method!r}",
+                         "method")
+    if method == "closest" and previous is None:
+        raise InputError("previous: method 'closest' needs the previous tensions", "previous")
+    lo, hi = _bounds(rig, t_min, t_max)
+    pose = np.asarray(pose, float)
+    if pose.ndim == 0 or pose.shape[-1] != 3:
+        raise InputError(f"pose: expected shape (..., 3) of (x, y, theta), got {pose.shape}",
+                         "pose")
+    batch = pose.shape[:-1]
+    w = rig.weight if wrench is None else np.asarray(wrench, float)
+    if w.shape[-1:] != (3,):
+        raise InputError(f"wrench: expected shape (..., 3), got {w.shape}", "wrench")
+    w = np.broadcast_to(w, (*batch, 3))
+    prev = None if previous is None else np.broadcast_to(np.asarray(previous, float),
+                                                         (*batch, rig.n))
+    if rig.n == 4:
+        return _tensions4(rig, pose, w, lo, hi, method, prev)
+    W = structure_matrix(rig, pose)
+    if rig.n == 3:
+        return _tensions3(W, w, lo, hi, method)
+    return _tensions_qp(W, w, lo, hi, method, prev)
+
+
+def _tensions4(rig, pose, w, lo, hi, method, prev) -> TensionResult:
+    """Exact null-space solution for n = 4 (compiled per-pose kernel, any batch shape)."""
+    from ._kernels import METHOD_CODES, tensions4_batch
+
+    p = np.asarray(pose, float)
+    batch = p.shape[:-1]
+    P = np.ascontiguousarray(p.reshape(-1, 3))
+    N = P.shape[0]
+    Wr = np.ascontiguousarray(np.broadcast_to(w, (*batch, 3)).reshape(-1, 3))
+    Pr = (np.zeros((N, 4)) if prev is None
+          else np.ascontiguousarray(np.broadcast_to(prev, (*batch, 4)).reshape(-1, 4)))
+    T = np.empty((N, 4))
+    H = np.empty((N, 4))
+    feasible = np.empty(N, bool)
+    closure = np.empty(N, bool)
+    reason = np.empty(N, np.int64)
+    interval = np.empty((N, 2))
+    margin = np.empty(N)
+    tensions4_batch(P, Wr, rig.anchors, rig.attachments, lo, hi, METHOD_CODES[method], Pr,
+                    T, H, feasible, closure, reason, interval, margin)
+    T = T.reshape(*batch, 4)
+    feasible = feasible.reshape(batch)
+    return TensionResult(
+        tensions=T, feasible=feasible, wrench_closure=closure.reshape(batch),
+        slack=feasible[..., None] & (T <= lo + SLACK_RTOL * np.maximum(1.0, hi)),
+        reason=reason.reshape(batch), interval=interval.reshape(*batch, 2),
+        null_vector=H.reshape(*batch, 4), margin=margin.reshape(batch), method=method,
+    )
+
+
+def _tensions3(W, w, lo, hi, method) -> TensionResult:
+    batch = W.shape[:-2]
+    det = np.linalg.det(W)
+    scale = np.max(np.abs(W), axis=(-1, -2)) ** 3
+    singular = np.abs(det) <= NULL_RTOL * np.maximum(scale, 1e-300)
+    Ws = np.where(singular[..., None, None], np.eye(3), W)
+    t = np.linalg.solve(Ws, -w[..., None])[..., 0]
+    t = np.where(singular[..., None], np.nan, t)
+    below = np.any(t < lo - TENSION_TOL, -1)
+    above = np.any(t > hi + TENSION_TOL, -1)
+    feasible = ~(below | above | singular)
+    margin = np.min(np.minimum(t - lo, hi - t), -1)
+    reason = np.where(singular, 4, np.where(below, 2, np.where(above, 3, 0)))
+    nan2 = np.full((*batch, 2), np.nan)
+    return TensionResult(
+        tensions=t, feasible=feasible, wrench_closure=np.zeros(batch, bool),
+        slack=feasible[..., None] & (t <= lo + SLACK_RTOL * np.maximum(1.0, hi)),
+        reason=reason, interval=nan2, null_vector=np.full_like(t, np.nan),
+        margin=np.where(singular, -np.inf, margin), method=method,
+    )
+
+
+def _tensions_qp(W, w, lo, hi, method, prev) -> TensionResult:
+    """General redundancy (n > 4): one LP/QP per pose with scipy."""
+    from scipy.optimize import linprog, minimize
+
+    batch = W.shape[:-2]
+    n = W.shape[-1]
+    Wf = W.reshape(-1, 3, n)
+    wf = w.reshape(-1, 3)
+    pf = None if prev is None else prev.reshape(-1, n)
+    T = np.full((Wf.shape[0], n), np.nan)
+    feas = np.zeros(Wf.shape[0], bool)
+    closure = np.zeros(Wf.shape[0], bool)
+    margin = np.full(Wf.shape[0], -np.inf)
+    reason = np.zeros(Wf.shape[0], int)
+    bounds = list(zip(lo, hi, strict=True))
+    for k in range(Wf.shape[0]):
+        Wk, wk = Wf[k], wf[k]
+        if np.linalg.matrix_rank(Wk) < 3:
+            reason[k] = 4
+            continue
+        # margin LP: max s  s.t. W t = -w, t - s >= lo, t + s <= hi  (variables t, s)
+        c = np.zeros(n + 1)
+        c[-1] = -1.0
+        A_ub = np.block([[-np.eye(n), np.ones((n, 1))], [np.eye(n), np.ones((n, 1))]])
+        b_ub = np.concatenate([-lo, hi])
+        A_eq = np.hstack([Wk, np.zeros((3, 1))])
+        r = linprog(c, A_ub=A_ub, b_ub=b_ub, A_eq=A_eq, b_eq=-wk,
+                    bounds=[(None, None)] * (n + 1), method="highs")
+        if r.status != 0:
+            reason[k] = 5
+            continue
+        margin[k] = -r.fun
+        t_mid = r.x[:n]
+        ok = margin[k] >= -TENSION_TOL
+        feas[k] = ok
+        if not ok:
+            reason[k] = 1
+            T[k] = t_mid
+        elif method == "mid":
+            T[k] = t_mid
+        elif method == "min":
+            r2 = linprog(np.ones(n), A_eq=Wk, b_eq=-wk, bounds=bounds, method="highs")
+            T[k] = r2.x if r2.status == 0 else t_mid
+        else:
+            target = pf[k]
+            cons = [{"type": "eq", "fun": lambda t, Wk=Wk, wk=wk: Wk @ t + wk,
+                     "jac": lambda t, Wk=Wk: Wk}]
+            r3 = minimize(lambda t, g=target: 0.5 * np.sum((t - g) ** 2), t_mid,
+                          jac=lambda t, g=target: t - g, bounds=bounds, constraints=cons,
+                          method="SLSQP", options={"ftol": 1e-12, "maxiter": 200})
+            T[k] = r3.x if r3.success else t_mid
+        # closure: max s s.t. W t = 0, t >= s, sum t <= 1
+        c2 = np.zeros(n + 1)
+        c2[-1] = -1.0
+        A2 = np.vstack([np.hstack([-np.eye(n), np.ones((n, 1))]),
+                        np.concatenate([np.ones(n), [0.0]])[None]])
+        b2 = np.concatenate([np.zeros(n), [1.0]])
+        r4 = linprog(c2, A_ub=A2, b_ub=b2, A_eq=np.hstack([Wk, np.zeros((3, 1))]),
+                     b_eq=np.zeros(3), bounds=[(None, None)] * (n + 1), method="highs")
+        closure[k] = r4.status == 0 and -r4.fun > 1e-9
+    T = T.reshape(*batch, n)
+    feas = feas.reshape(batch)
+    return TensionResult(
+        tensions=T, feasible=feas, wrench_closure=closure.reshape(batch),
+        slack=feas[..., None] & (T <= lo + SLACK_RTOL * np.maximum(1.0, hi)),
+        reason=reason.reshape(batch), interval=np.full((*batch, 2), np.nan),
+        null_vector=np.full((*batch, n), np.nan), margin=margin.reshape(batch), method=method,
+    )
+
+
+def wrench_closure(rig: Rig, pose) -> np.ndarray:
+    """Whether each pose is in the wrench-closure workspace.
+
+    Parameters
+    ----------
+    rig : Rig
+    pose : array_like, shape (..., 3), (m, m, rad)
+
+    Returns
+    -------
+    ndarray of bool, shape (...)
+    """
+    return tensions(rig, pose).wrench_closure

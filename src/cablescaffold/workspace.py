@@ -1,0 +1,275 @@
+"""Workspace: where the platform can be held, on a grid of positions or along a list of poses.
+
+For each pose: is the platform inside the frame; can tensions within the bounds balance the
+wrench (static feasibility, gravity by default); is the pose in the wrench-closure workspace;
+how far the best tensions stay from their bounds (the tension margin, N); which cables sit at
+their lower bound in the default (minimum-tension) solution.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .errors import InfeasibleMotionError, InputError
+from .kinematics import platform_corners
+from .rig import Rig
+from .statics import REASONS, tensions
+
+__all__ = [
+    "PoseEvaluation",
+    "WorkspaceMap",
+    "evaluate_poses",
+    "workspace_map",
+    "check_poses",
+    "DEFAULT_RESOLUTION",
+]
+
+DEFAULT_RESOLUTION = 200  # grid points per axis of a workspace map
+OUTSIDE_FRAME = 10  # reason code of a pose whose platform leaves the frame
+_REASONS = {**REASONS, OUTSIDE_FRAME: "the platform leaves the frame"}
+
+
+@dataclass(frozen=True)
+class PoseEvaluation:
+    """Workspace facts for each of a set of poses (shape ``(...)`` of the poses).
+
+    Attributes
+    ----------
+    poses : ndarray, shape (..., 3), (m, m, rad)
+    inside : ndarray of bool, shape (...)
+        Every platform corner inside the frame.
+    feasible : ndarray of bool, shape (...)
+        Inside, and tensions within the bounds balance the wrench.
+    wrench_closure : ndarray of bool, shape (...)
+    margin : ndarray, shape (...), N
+        Tension margin (negative: by how much the bounds are missed).
+    tensions : ndarray, shape (..., n), N
+        Minimum-tension solution.
+    slack : ndarray of bool, shape (..., n)
+        Cables at their lower bound in that solution.
+    reason : ndarray of int, shape (...)
+        0 when feasible; see :meth:`why`.
+    """
+
+    poses: np.ndarray
+    inside: np.ndarray
+    feasible: np.ndarray
+    wrench_closure: np.ndarray
+    margin: np.ndarray
+    tensions: np.ndarray
+    slack: np.ndarray
+    reason: np.ndarray
+
+    @property
+    def ok(self) -> bool:
+        """True when every pose is feasible."""
+        return bool(np.all(self.feasible))
+
+    @property
+    def first_failure(self) -> int | None:
+        """Flat index of the first infeasible pose, or None."""
+        bad = np.flatnonzero(~np.asarray(self.feasible).ravel())
+        return int(bad[0]) if bad.size else None
+
+    def why(self, index: int) -> str:
+        """Reason text for the pose at flat ``index``."""
+        return _REASONS[int(np.asarray(self.reason).ravel()[index])]
+
+
+def evaluate_poses(rig: Rig, poses, wrenches=None) -> PoseEvaluation:
+    """Workspace evaluation along a list (or grid) of poses.
+
+    Parameters
+    ----------
+    rig : Rig
+    poses : array_like, shape (..., 3), (m, m, rad)
+    wrenches : array_like, shape (3,) or (..., 3), (N, N, N*m), optional
+        External wrench at each pose (default gravity). For a moving platform pass gravity
+        minus the inertial wrench, ``w = w_g - (m a_x, m a_y, I_p alpha)``.
+
+    Returns
+    -------
+    PoseEvaluation
+    """
+    p = np.asarray(poses, dtype=float)
+    if p.ndim == 0 or p.shape[-1] != 3:
+        raise InputError(f"poses: expected shape (..., 3), got {p.shape}", "poses")
+    corners = platform_corners(rig, p)
+    tol = 1e-12
+    inside = np.all(
+        (corners[..., 0] >= -tol) & (corners[..., 0] <= rig.frame_width + tol)
+        & (corners[..., 1] >= -tol) & (corners[..., 1] <= rig.frame_height + tol),
+        axis=-1,
+    )
+    res = tensions(rig, p, wrench=wrenches)
+    feasible = inside & res.feasible
+    reason = np.where(inside, res.reason, OUTSIDE_FRAME)
+    return PoseEvaluation(
+        poses=p, inside=inside, feasible=feasible, wrench_closure=inside & res.wrench_closure,
+        margin=res.margin, tensions=res.tensions, slack=res.slack, reason=reason,
+    )
+
+
+@dataclass(frozen=True)
+class WorkspaceMap:
+    """Workspace over a grid of platform positions.
+
+    Attributes
+    ----------
+    rig : Rig
+    x : ndarray, shape (nx,), m
+    y : ndarray, shape (ny,), m
+    thetas : ndarray, shape (k,), rad
+        Orientations evaluated; a cell counts as feasible only if it is for all of them.
+    feasible : ndarray of bool, shape (ny, nx)
+        Statically feasible (inside the frame, tensions within bounds) at every theta.
+    wrench_closure : ndarray of bool, shape (ny, nx)
+        In the wrench-closure workspace at every theta.
+    margin : ndarray, shape (ny, nx), N
+        Smallest tension margin over the thetas (negative where infeasible).
+    slack : ndarray of int, shape (ny, nx)
+        1-based number of the lowest-numbered cable at its lower bound at the first theta
+        (0: none; -1: infeasible there).
+    inside : ndarray of bool, shape (ny, nx)
+    """
+
+    rig: Rig
+    x: np.ndarray
+    y: np.ndarray
+    thetas: np.ndarray
+    feasible: np.ndarray
+    wrench_closure: np.ndarray
+    margin: np.ndarray
+    slack: np.ndarray
+    inside: np.ndarray
+
+    @property
+    def feasible_fraction(self) -> float:
+        """Share of grid cells that are feasible."""
+        return float(np.mean(self.feasible))
+
+    @property
+    def closure_fraction(self) -> float:
+        """Share of grid cells in the wrench-closure workspace."""
+        return float(np.mean(self.wrench_closure))
+
+    def to_dict(self) -> dict:
+        """Summary (SI, JSON-ready)."""
+        return {
+            "rig": self.rig.name,
+            "x_range": [float(self.x[0]), float(self.x[-1])],
+            "y_range": [float(self.y[0]), float(self.y[-1])],
+            "resolution": [int(self.x.size), int(self.y.size)],
+            "thetas": [float(t) for t in self.thetas],
+            "feasible_fraction": self.feasible_fraction,
+            "wrench_closure_fraction": self.closure_fraction,
+            "max_margin": float(np.max(self.margin)) if self.margin.size else None,
+        }
+
+
+def workspace_map(
+    rig: Rig,
+    theta: float | None = 0.0,
+    theta_range: tuple[float, float] | None = None,
+    n_theta: int = 9,
+    resolution: int | tuple[int, int] = DEFAULT_RESOLUTION,
+    x=None,
+    y=None,
+    wrench=None,
+) -> WorkspaceMap:
+    """Evaluate the workspace on a grid of positions, for one orientation or a range.
+
+    Parameters
+    ----------
+    rig : Rig
+    theta : float, rad
+        Orientation (ignored when ``theta_range`` is given).
+    theta_range : (float, float), rad, optional
+        Evaluate ``n_theta`` orientations evenly over this range; a cell is feasible (or in
+        wrench closure) only if it is for every one of them.
+    n_theta : int
+        Number of orientations in ``theta_range``.
+    resolution : int or (int, int)
+        Grid points along x and y (over the whole frame).
+    x, y : array_like, m, optional
+        Explicit grid coordinates (override ``resolution``).
+    wrench : array_like, shape (3,), (N, N, N*m), optional
+        External wrench (default gravity).
+
+    Returns
+    -------
+    WorkspaceMap
+    """
+    nx, ny = (resolution, resolution) if np.isscalar(resolution) else resolution
+    if int(nx) < 2 or int(ny) < 2:
+        raise InputError(f"resolution: need at least 2 points per axis, got {resolution}",
+                         "resolution")
+    xs = np.linspace(0.0, rig.frame_width, int(nx)) if x is None else np.asarray(x, float)
+    ys = np.linspace(0.0, rig.frame_height, int(ny)) if y is None else np.asarray(y, float)
+    if theta_range is not None:
+        lo, hi = float(theta_range[0]), float(theta_range[1])
+        if not (np.isfinite(lo) and np.isfinite(hi)) or hi < lo:
+            raise InputError(f"theta_range: need finite lo <= hi, got {theta_range}",
+                             "theta_range")
+        if n_theta < 1:
+            raise InputError(f"n_theta: must be at least 1, got {n_theta}", "n_theta")
+        thetas = np.linspace(lo, hi, int(n_theta))
+    else:
+        if theta is None or not np.isfinite(theta):
+            raise InputError(f"theta: must be finite, got {theta}", "theta")
+        thetas = np.array([float(theta)])
+    X, Y = np.meshgrid(xs, ys)  # (ny, nx)
+    feasible = np.ones(X.shape, bool)
+    closure = np.ones(X.shape, bool)
+    inside = np.ones(X.shape, bool)
+    margin = np.full(X.shape, np.inf)
+    slack = np.zeros(X.shape, int)
+    for k, th in enumerate(thetas):
+        poses = np.stack([X, Y, np.full_like(X, th)], -1)
+        ev = evaluate_poses(rig, poses, wrench)
+        feasible &= ev.feasible
+        closure &= ev.wrench_closure
+        inside &= ev.inside
+        margin = np.minimum(margin, np.where(ev.inside, ev.margin, -np.inf))
+        if k == 0:
+            first = np.argmax(ev.slack, -1) + 1
+            slack = np.where(ev.feasible, np.where(np.any(ev.slack, -1), first, 0), -1)
+    return WorkspaceMap(rig=rig, x=xs, y=ys, thetas=thetas, feasible=feasible,
+                        wrench_closure=closure, margin=margin, slack=slack, inside=inside)
+
+
+def check_poses(rig: Rig, times, poses, wrenches=None) -> PoseEvaluation:
+    """Refuse a motion that cannot be held: raise at its first infeasible pose.
+
+    Parameters
+    ----------
+    rig : Rig
+    times : array_like, shape (T,), s
+    poses : array_like, shape (T, 3), (m, m, rad)
+    wrenches : array_like, shape (3,) or (T, 3), optional
+        External wrench per pose (default gravity).
+
+    Returns
+    -------
+    PoseEvaluation
+        When every pose is feasible.
+
+    Raises
+    ------
+    InfeasibleMotionError
+        Naming the first failing time, pose and reason.
+    """
+    ev = evaluate_poses(rig, poses, wrenches)
+    k = ev.first_failure
+    if k is not None:
+        t = float(np.asarray(times, float).ravel()[k])
+        p = np.asarray(poses, float).reshape(-1, 3)[k]
+        why = ev.why(k)
+        raise InfeasibleMotionError(
+            f"the motion cannot be held at t = {t:.3f} s, pose ({p[0]:.4f} m, {p[1]:.4f} m, "
+            f"{p[2]:.4f} rad): {why}",
+            time=t, pose=p, reason=why,
+        )
+    return ev
