@@ -1,0 +1,389 @@
+"""Closed-loop simulation: scenario -> :class:`SimulationResult`.
+
+The loop runs at the control rate: sample the sensors (encoder counts, currents), run the
+controller (:func:`cablescaffold.control.controller_step`), hold the PWM duties (zero-order
+hold) while the plant (:func:`cablescaffold.dynamics.rk4_step`) takes ``rate * step``
+Runge-Kutta steps. The whole loop is compiled; it calls the same kernels as the Python
+objects ``CordController`` and ``Plant``.
+
+Before running, the planned motion is checked against the workspace (tensions within bounds
+all along, inertial wrench included): an infeasible motion is refused with its first failing
+time and pose, unless ``force=True``, in which case it runs and the result is flagged.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+from numba import njit
+
+from .control import CordController, controller_step, plan
+from .dynamics import derivative, initial_state, plant_params, rk4_step, state_size
+from .errors import InfeasibleMotionError, SimulationDiverged
+from .kinematics import cable_lengths
+from .rig import GRAVITY
+from .scenario import Scenario, load_scenario
+
+__all__ = ["simulate", "SimulationResult", "check_motion", "compute_metrics",
+           "DIVERGENCE_LIMIT"]
+
+# A state component above this (m, rad, m/s, A) counts as a runaway.
+DIVERGENCE_LIMIT = 1e3
+# Window of the moving mean for the current fluctuation figure, s.
+FLUCTUATION_WINDOW = 0.2
+# A cable with tension at or below this counts as slack, N.
+SLACK_TENSION = 1e-6
+
+
+@njit(cache=True)
+def _run(X, P, C, K, sub, h, quantize, cpr, noise, cur_res, vmax, n,
+         log_X, log_T, log_duty, log_counts):
+    """Compiled closed loop over K control periods; returns (status, k_fail).
+
+    ``P``: plant kernel arguments; ``C``: controller kernel arguments (after counts, currents).
+    Logs the state at the start of each period (K + 1 rows) and the duty applied over it.
+    """
+    m = X.shape[0]
+    k1 = np.empty(m)
+    k2 = np.empty(m)
+    k3 = np.empty(m)
+    k4 = np.empty(m)
+    Xt = np.empty(m)
+    T = np.empty(n)
+    counts = np.empty(n)
+    currents = np.empty(n)
+    V = np.zeros(n)
+    dX = np.empty(m)
+    # tensions at the initial state
+    _tens(X, V, P, dX, T)
+    for k in range(K + 1):
+        for j in range(m):
+            log_X[k, j] = X[j]
+            v = X[j]
+            if not (abs(v) < 1e3):  # NaN or runaway
+                return 1, k
+        for i in range(n):
+            log_T[k, i] = T[i]
+            q = X[6 + i] * cpr[i]
+            counts[i] = math.floor(q) if quantize else q
+            log_counts[k, i] = counts[i]
+            c = X[6 + 2 * n + i] + noise[k, i]
+            if cur_res > 0:
+                c = cur_res * np.round(c / cur_res)
+            currents[i] = c
+        if k == K:
+            break
+        controller_step(k, counts, currents, *C)
+        duty = C[-1]
+        for i in range(n):
+            log_duty[k, i] = duty[i]
+            V[i] = duty[i] * vmax[i]
+        for _ in range(sub):
+            rk4_step(X, V, h, *P, k1, k2, k3, k4, Xt, T)
+    return 0, -1
+
+
+@njit(cache=True)
+def _tens(X, V, P, dX, T):
+    derivative(X, V, *P, dX, T)
+
+
+@dataclass
+class SimulationResult:
+    """Time series and figures of one closed-loop run (SI; time first).
+
+    Attributes
+    ----------
+    t : ndarray, shape (T,), s
+    pose, velocity, pose_ref, velocity_ref : ndarray, shape (T, 3)
+    lengths, lengths_ref : ndarray, shape (T, n), m
+        Geometric cable lengths (anchor to attachment) and their references.
+    tensions : ndarray, shape (T, n), N
+    q, qd : ndarray, shape (T, n), rad, rad/s
+        Pulley angles (positive = wound in) and rates.
+    voltage, current, duty : ndarray, shape (T, n), V, A, 1
+        Motor voltage applied over the period starting at t, motor current at t, PWM duty.
+    power_mech, power_elec : ndarray, shape (T, n), W
+        Motor shaft power at the pulley (N Kt i q') and electrical power (V i) per motor.
+    counts : ndarray, shape (T, n)
+        Encoder counts the controller saw.
+    metrics : dict
+    status : str
+        ``"ok"``, ``"forced"`` (ran although refused by the workspace check).
+    scenario : Scenario
+    feasibility : dict
+        Result of the workspace check (``ok``, first failure time/pose/reason).
+    """
+
+    t: np.ndarray
+    pose: np.ndarray
+    velocity: np.ndarray
+    pose_ref: np.ndarray
+    velocity_ref: np.ndarray
+    lengths: np.ndarray
+    lengths_ref: np.ndarray
+    tensions: np.ndarray
+    q: np.ndarray
+    qd: np.ndarray
+    voltage: np.ndarray
+    current: np.ndarray
+    duty: np.ndarray
+    power_mech: np.ndarray
+    power_elec: np.ndarray
+    counts: np.ndarray
+    scenario: Scenario
+    status: str = "ok"
+    feasibility: dict = field(default_factory=dict)
+    metrics: dict = field(default_factory=dict)
+
+    @property
+    def n(self) -> int:
+        """Number of cables."""
+        return self.lengths.shape[1]
+
+    @property
+    def rig(self):
+        """The rig simulated."""
+        return self.scenario.rig
+
+    def columns(self) -> dict:
+        """The time series as named 1-D columns (the CSV layout)."""
+        cols = {"t": self.t}
+        for j, k in enumerate(("x", "y", "theta")):
+            cols[k] = self.pose[:, j]
+        for j, k in enumerate(("vx", "vy", "omega")):
+            cols[k] = self.velocity[:, j]
+        for j, k in enumerate(("x_ref", "y_ref", "theta_ref")):
+            cols[k] = self.pose_ref[:, j]
+        for i in range(self.n):
+            s = i + 1
+            cols[f"l{s}"] = self.lengths[:, i]
+            cols[f"l{s}_ref"] = self.lengths_ref[:, i]
+            cols[f"tension{s}"] = self.tensions[:, i]
+            cols[f"voltage{s}"] = self.voltage[:, i]
+            cols[f"current{s}"] = self.current[:, i]
+            cols[f"q{s}"] = self.q[:, i]
+            cols[f"power{s}"] = self.power_mech[:, i]
+        return cols
+
+    def to_csv(self, path: str | Path) -> Path:
+        """Write the time series as CSV: a header of bare column names, SI values."""
+        p = Path(path)
+        cols = self.columns()
+        names = list(cols)
+        data = np.column_stack([cols[k] for k in names])
+        with p.open("w", newline="") as f:
+            w = csv.writer(f)
+            w.writerow(names)
+            for row in data:
+                w.writerow([repr(float(v)) for v in row])
+        return p
+
+    def write(self, out: str | Path) -> dict:
+        """Write ``timeseries.csv`` and ``metrics.json`` into folder ``out`` (created).
+
+        Returns
+        -------
+        dict
+            ``{"timeseries": path, "metrics": path}``.
+        """
+        d = Path(out)
+        d.mkdir(parents=True, exist_ok=True)
+        csv_path = self.to_csv(d / "timeseries.csv")
+        m_path = d / "metrics.json"
+        m_path.write_text(json.dumps(self.metrics, indent=2))
+        return {"timeseries": csv_path, "metrics": m_path}
+
+
+def check_motion(scenario: Scenario, reference) -> dict:
+    """Workspace check of a planned motion (gravity + inertial wrench at every sample).
+
+    Returns
+    -------
+    dict
+        ``ok`` (bool) and, when not ok, ``time`` (s), ``pose`` (m, m, rad), ``reason``.
+    """
+    from .workspace import evaluate_poses
+
+    rig = scenario.rig
+    acc = reference.acceleration
+    w = np.stack([-rig.mass * acc[:, 0], -rig.mass * acc[:, 1] - rig.mass * GRAVITY,
+                  -rig.inertia * acc[:, 2]], -1)
+    ev = evaluate_poses(rig, reference.pose, w)
+    k = ev.first_failure
+    out: dict = {"ok": k is None,
+                 "wrench_closure_all_along": bool(np.all(ev.wrench_closure)),
+                 "min_margin": float(np.min(ev.margin))}
+    if not np.all(ev.wrench_closure):
+        j = int(np.flatnonzero(~ev.wrench_closure)[0])
+        out["leaves_wrench_closure_at"] = float(reference.t[j])
+    if k is not None:
+        out |= {"time": float(reference.t[k]), "pose": reference.pose[k].tolist(),
+                "reason": ev.why(k)}
+    return out
+
+
+def simulate(scenario="paper-sim", force: bool = False, progress=None) -> SimulationResult:
+    """Run a closed-loop simulation.
+
+    Parameters
+    ----------
+    scenario : str or Path or Scenario
+        Built-in name (``"paper-sim"``, ``"paper-test1"``, ``"paper-test2"``), a scenario TOML
+        file, or a :class:`~cablescaffold.scenario.Scenario`.
+    force : bool
+        Run a motion that the workspace check refuses (the result is flagged ``"forced"``).
+    progress : callable, optional
+        Called as ``progress(fraction)`` a few times during the run.
+
+    Returns
+    -------
+    SimulationResult
+
+    Raises
+    ------
+    InfeasibleMotionError
+        The motion cannot be held somewhere (first time, pose and reason), unless ``force``.
+    SimulationDiverged
+        Non-finite or runaway state; names the time.
+    """
+    sc = load_scenario(scenario)
+    rig = sc.rig
+    n = rig.n
+    ref = plan(rig, sc.trajectory, sc.rate, duration=sc.duration, controller=sc.controller,
+               tension_set=sc.tension_set, pretension=sc.pretension)
+    feas = check_motion(sc, ref)
+    status = "ok"
+    if not feas["ok"]:
+        if not force:
+            p = feas["pose"]
+            raise InfeasibleMotionError(
+                f"scenario '{sc.name}': the motion cannot be held at t = {feas['time']:.3f} s, "
+                f"pose ({p[0]:.4f} m, {p[1]:.4f} m, {p[2]:.4f} rad): {feas['reason']} "
+                "(use --force to run it anyway)",
+                time=feas["time"], pose=p, reason=feas["reason"],
+            )
+        status = "forced"
+    ctrl = CordController(rig, ref, sc.rate, sc.kp, sc.ki, sc.gain_units,
+                          pwm_levels=None if sc.pwm else 0)
+    X0, l0z = initial_state(rig, ref.pose[0], ref.initial_tensions)
+    params = plant_params(rig, l0z)
+    dt = 1.0 / sc.rate
+    sub = max(1, int(round(dt / sc.step)))
+    h = dt / sub
+    K = ref.t.size - 1
+    rng = np.random.default_rng(sc.seed)
+    noise = rng.normal(0.0, sc.current_noise, (K + 1, n)) if sc.current_noise > 0 \
+        else np.zeros((K + 1, n))
+    m = state_size(n)
+    log_X = np.zeros((K + 1, m))
+    log_T = np.zeros((K + 1, n))
+    log_duty = np.zeros((K + 1, n))
+    log_counts = np.zeros((K + 1, n))
+    X = X0.copy()
+    P = params.as_tuple()
+    C = ctrl.kernel_args()
+    quantize = sc.encoder == "quantized"
+    if progress is not None:
+        progress(0.0)
+    code, kf = _run(X, P, C, K, sub, h, quantize, ctrl.cpr, noise, float(sc.current_resolution),
+                    ctrl.vmax, n, log_X, log_T, log_duty, log_counts)
+    if progress is not None:
+        progress(1.0)
+    if code != 0:
+        raise SimulationDiverged(
+            f"scenario '{sc.name}': the simulation diverged at t = {kf * dt:.4f} s "
+            "(non-finite or runaway state); try a smaller plant.step", time=kf * dt)
+    t = ref.t
+    pose = log_X[:, :3]
+    vel = log_X[:, 3:6]
+    q = log_X[:, 6:6 + n]
+    qd = log_X[:, 6 + n:6 + 2 * n]
+    cur = log_X[:, 6 + 2 * n:]
+    volt = log_duty * ctrl.vmax
+    pm = rig.gear_ratio * rig.torque_constant * cur * qd
+    pe = volt * cur
+    res = SimulationResult(
+        t=t, pose=pose, velocity=vel, pose_ref=ref.pose, velocity_ref=ref.velocity,
+        lengths=cable_lengths(rig, pose), lengths_ref=ref.lengths, tensions=log_T, q=q, qd=qd,
+        voltage=volt, current=cur, duty=log_duty, power_mech=pm, power_elec=pe,
+        counts=log_counts, scenario=sc, status=status, feasibility=feas,
+    )
+    res.metrics = compute_metrics(res)
+    return res
+
+
+def _moving_mean(x: np.ndarray, w: int) -> np.ndarray:
+    if w <= 1:
+        return x
+    kernel = np.ones(w) / w
+    pad = np.pad(x, ((w // 2, w - 1 - w // 2), (0, 0)), mode="edge")
+    return np.stack([np.convolve(pad[:, i], kernel, mode="valid") for i in range(x.shape[1])],
+                    -1)
+
+
+def compute_metrics(res: SimulationResult) -> dict:
+    """Figures of a run: RMS and max errors, power, currents, slack events (SI).
+
+    Returns
+    -------
+    dict
+        ``rms_error`` and ``max_error`` (maps ``l1..ln, x, y, theta``), ``power``
+        (``peak_mech_total``, ``rms_mech_total``, ``peak_elec_total``, ``energy_elec``),
+        ``current`` (``rms``, ``peak``, ``fluctuation`` per motor: RMS about a 0.2 s moving
+        mean), ``slack`` (per cable: ``events``, ``time``), ``final_error``, ``status``,
+        ``duration``, ``steps``.
+    """
+    n = res.n
+    e_l = res.lengths - res.lengths_ref
+    e_p = res.pose - res.pose_ref
+    rms = {f"l{i + 1}": float(np.sqrt(np.mean(e_l[:, i] ** 2))) for i in range(n)}
+    mx = {f"l{i + 1}": float(np.max(np.abs(e_l[:, i]))) for i in range(n)}
+    for j, k in enumerate(("x", "y", "theta")):
+        rms[k] = float(np.sqrt(np.mean(e_p[:, j] ** 2)))
+        mx[k] = float(np.max(np.abs(e_p[:, j])))
+    dt = float(res.t[1] - res.t[0]) if res.t.size > 1 else 1.0
+    ptot = np.sum(res.power_mech, -1)
+    etot = np.sum(res.power_elec, -1)
+    w = max(1, int(round(FLUCTUATION_WINDOW / dt)))
+    fl = res.current - _moving_mean(res.current, w)
+    slack = {}
+    for i in range(n):
+        s = res.tensions[:, i] <= SLACK_TENSION
+        events = int(np.sum(s[1:] & ~s[:-1]) + (1 if s[0] else 0))
+        slack[f"cable{i + 1}"] = {"events": events, "time": float(np.sum(s) * dt)}
+    return {
+        "scenario": res.scenario.name,
+        "status": res.status,
+        "duration": float(res.t[-1]),
+        "samples": int(res.t.size),
+        "rms_error": rms,
+        "max_error": mx,
+        "final_error": {**{f"l{i + 1}": float(e_l[-1, i]) for i in range(n)},
+                        "x": float(e_p[-1, 0]), "y": float(e_p[-1, 1]),
+                        "theta": float(e_p[-1, 2])},
+        "power": {
+            "peak_mech_total": float(np.max(np.abs(ptot))),
+            "rms_mech_total": float(np.sqrt(np.mean(ptot**2))),
+            "peak_elec_total": float(np.max(np.abs(etot))),
+            "energy_elec": float(np.sum(etot) * dt),
+        },
+        "current": {
+            "rms": {f"i{i + 1}": float(np.sqrt(np.mean(res.current[:, i] ** 2)))
+                    for i in range(n)},
+            "peak": {f"i{i + 1}": float(np.max(np.abs(res.current[:, i]))) for i in range(n)},
+            "fluctuation": {f"i{i + 1}": float(np.sqrt(np.mean(fl[:, i] ** 2)))
+                            for i in range(n)},
+        },
+        "tension": {
+            "max": {f"t{i + 1}": float(np.max(res.tensions[:, i])) for i in range(n)},
+            "min": {f"t{i + 1}": float(np.min(res.tensions[:, i])) for i in range(n)},
+        },
+        "slack": slack,
+        "feasibility": res.feasibility,
+    }
