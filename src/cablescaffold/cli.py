@@ -235,6 +235,75 @@ def workspace(
     typer.echo(f"  wrench closure:      {100 * wmap.closure_fraction:.1f} % of the frame")
 
 
+@app.command()
+def simulate(
+    scenario: Annotated[str, typer.Argument(help="Built-in scenario or scenario TOML file.")]
+    = "paper-sim",
+    out: Annotated[Path, typer.Option("--out", help="Folder for timeseries.csv and "
+                                      "metrics.json.")] = Path("out"),
+    rig: Annotated[str | None, typer.Option("--rig", help="Override the scenario's rig.")]
+    = None,
+    force: Annotated[bool, typer.Option("--force", help="Run a motion the workspace check "
+                                        "refuses, and flag it.")] = False,
+    as_json: JsonOpt = False,
+) -> None:
+    """Run a closed-loop simulation and write its time series and metrics."""
+    from .scenario import load_scenario
+
+    sc = load_scenario(scenario)
+    if rig is not None:
+        from dataclasses import replace
+
+        from .scenario import scenario_from_dict
+
+        sc = scenario_from_dict(sc.to_dict(), rig=_load(rig), source=sc.source)
+        sc = replace(sc, name=sc.name)
+    if out.exists() and not out.is_dir():
+        raise UsageError(f"--out: '{out}' exists and is not a folder")
+    from .sim import simulate as run
+
+    res = _with_progress(lambda cb: run(sc, force=force, progress=cb), sc.duration)
+    paths = res.write(out)
+    if as_json:
+        _emit_json(res.metrics)
+        return
+    m = res.metrics
+    typer.echo(f"scenario '{sc.name}' ({m['duration']:.2f} s simulated, status {res.status}) "
+               f"-> {paths['timeseries']}, {paths['metrics']}")
+    rms, mx = m["rms_error"], m["max_error"]
+    for k in rms:
+        unit = "rad" if k == "theta" else "m"
+        typer.echo(f"  {k:6s} RMS error {rms[k]:.3e} {unit}   max {mx[k]:.3e} {unit}")
+    typer.echo(f"  peak total mechanical power {m['power']['peak_mech_total']:.3g} W; "
+               "RMS currents " + ", ".join(f"{v:.3f}" for v in m["current"]["rms"].values())
+               + " A")
+
+
+def _with_progress(fn, simulated: float):
+    """Run ``fn(progress_callback)`` with a progress bar when it is likely to take a second."""
+    if simulated < 20.0 or not sys.stderr.isatty():
+        return fn(None)
+    from rich.progress import Progress
+
+    with Progress(transient=True) as bar:
+        task = bar.add_task("simulating", total=1.0)
+        return fn(lambda f: bar.update(task, completed=f))
+
+
+@app.command()
+def paper(as_json: JsonOpt = False) -> None:
+    """Run the paper's three scenarios and print its Tables 2-4 beside ours."""
+    from .paper import format_tables, paper_tables
+
+    tables = paper_tables()
+    if as_json:
+        _emit_json({name: {"title": t["title"], "status": t["status"],
+                           "rows": [r.__dict__ for r in t["rows"]]}
+                    for name, t in tables.items()})
+        return
+    typer.echo(format_tables(tables), nl=False)
+
+
 @rig_app.command("show")
 def rig_show(
     name: Annotated[str, typer.Argument(help="Preset name or rig TOML file.")] = "paper",

@@ -700,7 +700,9 @@ def rig_to_toml(rig: Rig) -> str:
     name_note = rig.notes.get("name", "")
     lines.append(f"name = {_fmt(d['name'])}" + (f"  # {name_note}" if name_note else ""))
     if "description" in d:
-        lines.append(f"description = {_fmt(d['description'])}")
+        desc_note = rig.notes.get("description", "")
+        lines.append(f"description = {_fmt(d['description'])}"
+                     + (f"  # {desc_note}" if desc_note else ""))
     for sec, fields in SCHEMA.items():
         lines.append("")
         lines.append(f"[{sec}]")
@@ -710,6 +712,7 @@ def rig_to_toml(rig: Rig) -> str:
                 continue
             note = rig.notes.get(f"{sec}.{key}", "")
             unit = f"[{f.unit}] " if f.unit and f.unit != "1" else ""
-            comment = f"{unit}{note}".strip() or f.doc
-            lines.append(f"{key} = {_fmt(d[sec][key])}  # {comment}")
+            # no note: only the unit, so that reading the file back adds no note
+            comment = f"{unit}{note}".strip()
+            lines.append(f"{key} = {_fmt(d[sec][key])}" + (f"  # {comment}" if comment else ""))
     return "\n".join(lines) + "\n"
