@@ -186,7 +186,11 @@ def derivative(X, V, anchors, attachments, EA, cA, r, J, c, tau0, N, R, L, Kt, K
 @njit(cache=True)
 def rk4_step(X, V, h, anchors, attachments, EA, cA, r, J, c, tau0, N, R, L, Kt, Ke, l0_zero,
              w_stick, mass, inertia, gravity, k1, k2, k3, k4, Xt, T):
-    """Advance ``X`` in place by one classical Runge-Kutta step ``h`` (s) at voltages ``V``."""
+    """Advance ``X`` in place by one classical Runge-Kutta step ``h`` (s) at voltages ``V``.
+
+    ``k1..k4``, ``Xt`` (6 + 3n,) and ``T`` (n,) are work arrays; ``T`` ends up holding the
+    tensions of the last stage, not of the new state (call :func:`derivative` for those).
+    """
     m = X.shape[0]
     derivative(X, V, anchors, attachments, EA, cA, r, J, c, tau0, N, R, L, Kt, Ke, l0_zero,
                w_stick, mass, inertia, gravity, k1, T)
@@ -204,9 +208,6 @@ def rk4_step(X, V, h, anchors, attachments, EA, cA, r, J, c, tau0, N, R, L, Kt, 
                w_stick, mass, inertia, gravity, k4, T)
     for j in range(m):
         X[j] += h / 6.0 * (k1[j] + 2.0 * k2[j] + 2.0 * k3[j] + k4[j])
-    # tensions at the new state (for logging)
-    derivative(X, V, anchors, attachments, EA, cA, r, J, c, tau0, N, R, L, Kt, Ke, l0_zero,
-               w_stick, mass, inertia, gravity, k1, T)
 
 
 def initial_state(rig: Rig, pose, tensions) -> tuple[np.ndarray, np.ndarray]:
@@ -311,6 +312,7 @@ class Plant:
         Vv = np.ascontiguousarray(V, dtype=float)
         for _ in range(steps):
             rk4_step(self.X, Vv, h, *self._args, *self._work, self.tensions)
+        derivative(self.X, Vv, *self._args, self._work[0], self.tensions)
         self.t += duration
 
     def derivative(self, V) -> np.ndarray:

@@ -59,9 +59,8 @@ def _run(X, P, C, K, sub, h, quantize, cpr, noise, cur_res, vmax, n,
     currents = np.empty(n)
     V = np.zeros(n)
     dX = np.empty(m)
-    # tensions at the initial state
-    _tens(X, V, P, dX, T)
     for k in range(K + 1):
+        derivative(X, V, *P, dX, T)  # tensions at the logged state
         for j in range(m):
             log_X[k, j] = X[j]
             v = X[j]
@@ -86,11 +85,6 @@ def _run(X, P, C, K, sub, h, quantize, cpr, noise, cur_res, vmax, n,
         for _ in range(sub):
             rk4_step(X, V, h, *P, k1, k2, k3, k4, Xt, T)
     return 0, -1
-
-
-@njit(cache=True)
-def _tens(X, V, P, dX, T):
-    derivative(X, V, *P, dX, T)
 
 
 @dataclass

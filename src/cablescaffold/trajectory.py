@@ -503,7 +503,8 @@ class _Theta:
             xm = x[m]
             dm = self.slopes[c] - self.slopes[c - 1]
             th[m] += dm * ((xm + w) ** 2 / (4.0 * w) - np.maximum(xm, 0.0))
-            d[m] += dm * ((xm + w) / (2.0 * w) - (xm > 0))
+            # the base slope at x = 0 is already the right-hand one (searchsorted "right")
+            d[m] += dm * ((xm + w) / (2.0 * w) - (xm >= 0))
             dd[m] += dm / (2.0 * w)
         return th, d, dd
 
