@@ -816,7 +816,7 @@ class LineTrajectory(PathTrajectory):
                     missing[0],
                 )
             length = abs(dth)
-            lim = [*ang.values(), None][:3]
+            lim = [ang["omega_max"], ang["alpha_max"], ang.get("angular_jerk_max")]
         else:
             length = 0.0
             lim = [v, a, j]
@@ -917,7 +917,8 @@ class WaypointTrajectory(PathTrajectory):
     stopping only at the end, its speed capped at ``sqrt(a_max R_c)`` for the smallest blend
     radius, so that the centripetal acceleration stays within ``a_max``. (A corner that cannot
     be rounded at all, a reversal with ``phi_c = pi``, becomes a stop; the path is then timed
-    as consecutive runs between such stops.)
+    as consecutive runs between such stops. A corner that nearly reverses gets a small radius,
+    and so slows its whole run.)
 
     Orientation: theta is piecewise linear in arc length through the waypoints' theta values,
     with the knot of an interior waypoint at the point of the path nearest to it (the middle
@@ -964,7 +965,9 @@ class WaypointTrajectory(PathTrajectory):
         xy = P[:, :2]
         seg = np.diff(xy, axis=0)
         seg_len = np.hypot(seg[:, 0], seg[:, 1])
-        for i in np.flatnonzero(seg_len <= LENGTH_TOL):
+        repeated = np.flatnonzero(seg_len <= LENGTH_TOL)
+        if repeated.size:
+            i = int(repeated[0])
             raise TrajectoryError(
                 f"points: waypoints {i} and {i + 1} (from 0) have the same position "
                 f"({xy[i, 0]:g}, {xy[i, 1]:g}) m; consecutive waypoints must differ in (x, y) "
@@ -1031,7 +1034,7 @@ class WaypointTrajectory(PathTrajectory):
         runs = []
         for b0, b1 in zip(bounds[:-1], bounds[1:], strict=True):
             inner = radius[b0 + 1 : b1]
-            inner = inner[(inner > 0.0) & (turn[b0 + 1 : b1] != 0.0)]
+            inner = inner[inner > 0.0]  # corners rounded by an arc (a turn, not a stop)
             speed = min(v, math.sqrt(a * float(inner.min()))) if inner.size else v
             runs.append((knots[b0], _trapezoid_phases(knots[b1] - knots[b0], speed, a)))
 
