@@ -18,17 +18,24 @@ RIG = load_rig("paper")
 EPS = np.finfo(float).eps
 SETTINGS = settings(max_examples=150, deadline=None)
 
+
+def floats(lo, hi):
+    """Finite floats in [lo, hi] without subnormals (no physical input is one; they
+    would only test the loss of precision of subnormal arithmetic)."""
+    return st.floats(lo, hi, allow_subnormal=False)
+
+
 # the workspace of the properties
 poses = st.tuples(
-    st.floats(0.12, 0.48), st.floats(0.05, 0.65), st.floats(-0.5, 0.5)
+    floats(0.12, 0.48), floats(0.05, 0.65), floats(-0.5, 0.5)
 ).map(np.array)
 # velocities (m/s, m/s, rad/s) and accelerations (m/s^2, m/s^2, rad/s^2)
 V_LIN, V_ROT, A_LIN, A_ROT = 0.5, 1.0, 2.0, 5.0
 velocities = st.tuples(
-    st.floats(-V_LIN, V_LIN), st.floats(-V_LIN, V_LIN), st.floats(-V_ROT, V_ROT)
+    floats(-V_LIN, V_LIN), floats(-V_LIN, V_LIN), floats(-V_ROT, V_ROT)
 ).map(np.array)
 accelerations = st.tuples(
-    st.floats(-A_LIN, A_LIN), st.floats(-A_LIN, A_LIN), st.floats(-A_ROT, A_ROT)
+    floats(-A_LIN, A_LIN), floats(-A_LIN, A_LIN), floats(-A_ROT, A_ROT)
 ).map(np.array)
 
 
@@ -134,7 +141,7 @@ def _sigma_min(pose, cables):
 @SETTINGS
 @given(
     poses,
-    st.tuples(*[st.floats(-0.03, 0.03)] * 3).map(np.array),
+    st.tuples(*[floats(-0.03, 0.03)] * 3).map(np.array),
     st.sampled_from([(0, 1, 2), (0, 1, 3)]),
 )
 def test_forward_from_three_cables_with_a_guess(pose, offset, cables):
@@ -279,7 +286,7 @@ def test_length_rates_are_minus_w_transpose_v(pose, v):
 
 
 @SETTINGS
-@given(poses, st.tuples(*[st.floats(0.0, 10.0)] * 4).map(np.array))
+@given(poses, st.tuples(*[floats(0.0, 10.0)] * 4).map(np.array))
 def test_structure_matrix_is_force_and_moment(pose, t):
     W = K.structure_matrix(RIG, pose)
     assert W.shape == (3, 4)

@@ -6,6 +6,7 @@ import copy
 import dataclasses
 import math
 import tomllib
+from importlib import resources
 from pathlib import Path
 
 import numpy as np
@@ -14,7 +15,7 @@ import pytest
 from cablescaffold.errors import InputError, RigError
 from cablescaffold.rig import Rig, load_rig, preset_names, rig_from_dict, rig_to_dict, rig_to_toml
 
-PRESET_FILE = Path(__file__).resolve().parents[1] / "src" / "cablescaffold" / "presets" / "paper.toml"
+PRESET_FILE = resources.files("cablescaffold").joinpath("presets", "paper.toml")
 
 
 # --------------------------------------------------------------------------------------------

@@ -45,8 +45,8 @@ SLACK_RTOL = 1e-7
 REASONS = {
     0: "feasible",
     1: "empty interval: the lower bound of one cable and the upper bound of another conflict",
-    2: "a cable outside the null space is forced below t_min",
-    3: "a cable outside the null space is forced above t_max",
+    2: "a cable is forced below t_min (no redundancy left to lift it)",
+    3: "a cable is forced above t_max (no redundancy left to relieve it)",
     4: "singular structure matrix: the cables cannot balance the wrench at this pose",
     5: "no solution of the tension program",
 }

@@ -1,0 +1,228 @@
+"""Command line: outputs (plain with units, JSON in SI), negative numbers, the rig file round
+trip, and bad input exiting with code 2 and a short message."""
+
+from __future__ import annotations
+
+import json
+import math
+import re
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+from typer.testing import CliRunner
+
+from cablescaffold.cli import app
+from cablescaffold.kinematics import cable_lengths
+from cablescaffold.rig import load_rig, rig_to_toml
+from cablescaffold.statics import tensions
+
+RIG = load_rig("paper")
+PAPER_TOML = rig_to_toml(RIG)
+runner = CliRunner()
+
+
+def run(*args: str):
+    result = runner.invoke(app, list(args))
+    assert result.exit_code == 0, (result.output, result.exception)
+    return result.output
+
+
+def run_json(*args: str) -> dict:
+    return json.loads(run(*args, "--json"))
+
+
+def run_process(*args: str, timeout: float = 60):
+    return subprocess.run([sys.executable, "-m", "cablescaffold.cli", *args],
+                          capture_output=True, text=True, timeout=timeout)
+
+
+# --------------------------------------------------------------------------------------------
+# outputs
+# --------------------------------------------------------------------------------------------
+
+
+def test_ik_plain_shows_lengths_with_units():
+    out = run("ik", "0.1", "0.1", "0")
+    assert "pose: x = 0.1 m, y = 0.1 m, theta = 0 rad" in out
+    # cord 1 at the paper's start pose, printed with 6 decimals
+    assert f"l1 = {math.hypot(0.021, 0.586):.6f} m" in out
+    assert out.count(" m\n") >= 4
+
+
+def test_ik_json():
+    d = run_json("ik", "0.1", "0.1", "0")
+    assert set(d) == {"pose", "lengths"}
+    assert d["pose"] == [0.1, 0.1, 0.0]
+    # JSON floats are written with repr: exact
+    np.testing.assert_array_equal(d["lengths"], cable_lengths(RIG, [0.1, 0.1, 0.0]))
+
+
+def test_ik_negative_angle_and_degrees():
+    out = run("ik", "0.1", "0.1", "-0.2")
+    assert "theta = -0.2 rad" in out
+    d = run_json("ik", "0.1", "0.1", "-10", "--deg")
+    # degrees converted at the edge: radians(-10), one multiplication
+    np.testing.assert_allclose(d["pose"][2], math.radians(-10), rtol=1e-15, atol=0)
+    np.testing.assert_array_equal(d["lengths"],
+                                  cable_lengths(RIG, [0.1, 0.1, math.radians(-10)]))
+
+
+def test_fk_plain_and_json():
+    pose = [0.21, 0.43, -0.15]
+    lengths = [repr(float(v)) for v in cable_lengths(RIG, pose)]
+    out = run("fk", *lengths)
+    assert "pose: x = 0.210000 m, y = 0.430000 m, theta = -0.150000 rad" in out
+    assert "RMS length residual" in out and " m" in out
+    d = run_json("fk", *lengths)
+    assert {"pose", "lengths", "residual", "rms_residual"} <= set(d)
+    # as in the kinematics tests: the solver converges far below 1e-9 m
+    np.testing.assert_allclose(d["pose"], pose, rtol=0, atol=1e-9)
+    assert d["rms_residual"] < 1e-9
+
+
+def test_fk_three_cables():
+    pose = [0.3, 0.4, 0.05]
+    lengths = [repr(float(v)) for v in cable_lengths(RIG, pose)[:3]]
+    d = run_json("fk", *lengths, "--cables", "1,2,3")
+    np.testing.assert_allclose(d["pose"], pose, rtol=0, atol=1e-9)  # as above
+
+
+def test_tensions_plain_shows_units():
+    out = run("tensions", "0.15", "0.35", "0")
+    assert out.count(" N\n") >= 5  # four tensions and the margin
+    assert "feasible: yes" in out
+    assert "wrench closure: yes" in out
+    assert "cables at their lower bound: 4" in out
+
+
+def test_tensions_json_matches_statics():
+    d = run_json("tensions", "0.15", "0.35", "0")
+    assert {"pose", "lengths", "tensions", "feasible", "wrench_closure", "slack"} <= set(d)
+    res = tensions(RIG, [0.15, 0.35, 0.0])
+    np.testing.assert_array_equal(d["tensions"], res.tensions)  # same call, written with repr
+    assert d["feasible"] is True and d["wrench_closure"] is True and d["slack"] == [4]
+
+
+def test_tensions_test2_end_pose_in_degrees():
+    d = run_json("tensions", "0.5", "0.3", "45", "--deg")
+    assert d["feasible"] is True and d["wrench_closure"] is False and d["slack"] == [3]
+
+
+def test_tensions_infeasible_pose_says_why():
+    out = run("tensions", "0.02", "0.35", "0")
+    assert "feasible: no: the platform leaves the frame" in out
+    d = run_json("tensions", "0.02", "0.35", "0")
+    assert d["feasible"] is False and d["slack"] == []
+
+
+def test_tensions_mid_method_negative_theta():
+    d = run_json("tensions", "0.3", "0.35", "-0.1", "--method", "mid")
+    assert d["feasible"] is True and d["slack"] == []
+    assert min(d["tensions"]) > 0.1
+
+
+def test_workspace_json(tmp_path):
+    out = tmp_path / "w.png"
+    d = run_json("workspace", "--out", str(out), "--resolution", "30", "--theta", "-5",
+                 "--theta-max", "5", "--deg")
+    assert {"feasible_fraction", "wrench_closure_fraction", "resolution", "thetas", "out"} <= set(d)
+    assert d["resolution"] == [30, 30] and d["out"] == str(out)
+    # thetas in radians (SI) in the JSON: np.linspace of radians(+-5), exact at the ends
+    np.testing.assert_allclose([d["thetas"][0], d["thetas"][-1]],
+                               [math.radians(-5), math.radians(5)], rtol=1e-15, atol=0)
+    assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_rig_show_plain_and_json():
+    out = run("rig", "show")
+    for needle in ("rig 'paper' (4 cables)", "[platform]", "0.1 kg", "0.7 m", "0.025 m",
+                   "t_max", "80", "counts/m"):
+        assert needle in out
+    d = run_json("rig", "show")
+    assert d["platform"]["mass"] == 0.1 and d["frame"]["height"] == 0.7
+    assert d["cables"]["anchors"][1] == [0.6, 0.7]
+
+
+def test_rig_show_toml_loads_back(tmp_path):
+    text = run("rig", "show", "--toml")
+    path = tmp_path / "mine.toml"
+    path.write_text(text, encoding="utf-8")
+    rig = load_rig(path)
+    assert rig.mass == RIG.mass and rig.notes == RIG.notes
+    # the same answers through --rig FILE
+    assert run("ik", "0.1", "0.1", "0", "--rig", str(path)) == run("ik", "0.1", "0.1", "0")
+    assert run("rig", "show", str(path), "--toml").splitlines()[1:] == text.splitlines()[1:]
+
+
+# --------------------------------------------------------------------------------------------
+# bad input: exit code 2, a short message on stderr, no traceback (through cli.main)
+# --------------------------------------------------------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def bad_files(tmp_path_factory):
+    d = tmp_path_factory.mktemp("bad")
+    malformed = d / "malformed.toml"
+    malformed.write_text("[frame\nwidth = 0.6\n", encoding="utf-8")
+    invalid = d / "invalid.toml"
+    invalid.write_text(PAPER_TOML.replace("mass = 0.1 ", "mass = -0.1 "), encoding="utf-8")
+    return {"malformed": str(malformed), "invalid": str(invalid), "dir": str(d)}
+
+
+BAD = [
+    pytest.param(["ik", "abc", "0.1", "0"], r"X: expected a number", id="non-numeric-x"),
+    pytest.param(["ik", "0.1", "0.1", "nan"], r"THETA: must be finite", id="nan-theta"),
+    pytest.param(["tensions", "0.1", "zero", "0"], r"Y: expected a number", id="non-numeric-y"),
+    pytest.param(["ik", "0.1", "0.1", "0", "--rig", "nosuch"], r"no such preset",
+                 id="unknown-rig"),
+    pytest.param(["ik", "0.1", "0.1", "0", "--rig", "{dir}/missing.toml"], r"not found",
+                 id="missing-rig-file"),
+    pytest.param(["ik", "0.1", "0.1", "0", "--rig", "{malformed}"], r"not valid TOML",
+                 id="malformed-rig-file"),
+    pytest.param(["rig", "show", "{invalid}"], r"platform\.mass: must be positive",
+                 id="invalid-rig-file"),
+    pytest.param(["fk", "0.1", "0.1", "0.1", "0.1"], r"no pose fits these cable lengths",
+                 id="inconsistent-fk"),
+    pytest.param(["fk", "0.3", "0.3", "0.3"], r"expected 4 lengths", id="fk-three-lengths"),
+    pytest.param(["fk", "0.3", "0.3", "0.3", "0.3", "0.3"], r"expected 4 lengths",
+                 id="fk-five-lengths"),
+    pytest.param(["fk", "0.3", "0.3", "0.3", "--cables", "1,2,9"], r"cable numbers must be",
+                 id="fk-bad-cables"),
+    pytest.param(["workspace", "--out", "{dir}/w.png", "--resolution", "1"],
+                 r"--resolution: must be 2\.\.4000", id="resolution-1"),
+    pytest.param(["workspace", "--out", "{dir}/w.txt"], r"--out: expected a \.png",
+                 id="out-not-png"),
+    pytest.param(["tensions", "0.3", "0.3", "0", "--method", "closest"], r"--method",
+                 id="method-closest"),
+]
+
+
+@pytest.mark.parametrize(("args", "match"), BAD)
+def test_bad_input_exits_2_with_one_line(bad_files, args, match):
+    args = [a.format(**bad_files) for a in args]
+    proc = run_process(*args)
+    assert proc.returncode == 2, (proc.stdout, proc.stderr)
+    assert "Traceback" not in proc.stderr
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1, proc.stderr
+    assert lines[0].startswith("error: ")
+    assert re.search(match, lines[0]), lines[0]
+    assert proc.stdout == ""
+
+
+def test_unparsable_option_is_a_short_usage_error(tmp_path):
+    """Click's own parse errors (not an integer) also exit 2, in a few lines, no traceback."""
+    proc = run_process("workspace", "--out", str(tmp_path / "w.png"), "--resolution", "abc")
+    assert proc.returncode == 2
+    assert "Traceback" not in proc.stderr
+    assert "--resolution" in proc.stderr
+    assert len(proc.stderr.strip().splitlines()) <= 8
+
+
+def test_input_errors_reach_main_unhandled_in_app():
+    """In-process the app lets InputError through; cli.main is what turns it into exit 2."""
+    result = runner.invoke(app, ["ik", "abc", "0", "0"])
+    assert result.exit_code != 0
+    assert type(result.exception).__name__ == "UsageError"
