@@ -212,3 +212,33 @@ def tensions4_batch(poses, wrenches, anchors, attachments, lo, hi, method, prevs
         interval[k, 0] = a
         interval[k, 1] = b
         margin[k] = m
+
+
+@njit(cache=True, error_model="numpy")
+def lengths_rates_batch(anchors, attachments, x, y, th, vx, vy, om, with_rates, L, Ld):
+    """Cable lengths (and rates) over N poses, one pass: the formulas of
+    :func:`cablescaffold.kinematics.cable_lengths` and
+    :func:`~cablescaffold.kinematics.length_rates` in their order of operations (so the same
+    numbers), without numpy's temporaries.
+
+    ``x, y, th`` (N,) pose, ``vx, vy, om`` (N,) its rate (read only when ``with_rates``);
+    fills ``L`` and, when ``with_rates``, ``Ld``, both (n, N) (cable-major rows), m and m/s.
+    """
+    N = x.shape[0]
+    n = anchors.shape[0]
+    for k in range(N):
+        c = math.cos(th[k])
+        s = math.sin(th[k])
+        for i in range(n):
+            px = attachments[i, 0]
+            py = attachments[i, 1]
+            ox = c * px - s * py
+            oy = s * px + c * py
+            dx = anchors[i, 0] - (x[k] + ox)
+            dy = anchors[i, 1] - (y[k] + oy)
+            li = math.sqrt(dx * dx + dy * dy)
+            L[i, k] = li
+            if with_rates:
+                ddx = -(vx[k] - om[k] * oy)
+                ddy = -(vy[k] + om[k] * ox)
+                Ld[i, k] = (dx * ddx + dy * ddy) / li

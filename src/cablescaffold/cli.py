@@ -239,15 +239,19 @@ def workspace(
 def simulate(
     scenario: Annotated[str, typer.Argument(help="Built-in scenario or scenario TOML file.")]
     = "paper-sim",
-    out: Annotated[Path, typer.Option("--out", help="Folder for timeseries.csv and "
-                                      "metrics.json.")] = Path("out"),
+    out: Annotated[Path, typer.Option("--out", help="Folder for timeseries.csv, "
+                                      "metrics.json and the figures (PNG).")] = Path("out"),
     rig: Annotated[str | None, typer.Option("--rig", help="Override the scenario's rig.")]
     = None,
     force: Annotated[bool, typer.Option("--force", help="Run a motion the workspace check "
                                         "refuses, and flag it.")] = False,
+    animate: Annotated[bool, typer.Option("--animate", help="Also write DIR/animation.gif "
+                                          "(and .mp4 with the 'video' extra).")] = False,
+    figures: Annotated[bool, typer.Option("--figures/--no-figures",
+                                          help="Write the figures (PNG).")] = True,
     as_json: JsonOpt = False,
 ) -> None:
-    """Run a closed-loop simulation and write its time series and metrics."""
+    """Run a closed-loop simulation and write its time series, metrics and figures."""
     from .scenario import load_scenario
 
     sc = load_scenario(scenario)
@@ -264,12 +268,27 @@ def simulate(
 
     res = _with_progress(lambda cb: run(sc, force=force, progress=cb), sc.duration)
     paths = res.write(out)
+    written = [paths["timeseries"], paths["metrics"]]
+    if figures:
+        from .plots import write_figures
+
+        written += write_figures(res, out)
+    anim = None
+    if animate:
+        from .animate import animate as make_animation
+
+        anim = make_animation(res, out / "animation.gif")
+        written += anim.paths
     if as_json:
-        _emit_json(res.metrics)
+        _emit_json(res.metrics | {"files": [str(p) for p in written]})
         return
     m = res.metrics
     typer.echo(f"scenario '{sc.name}' ({m['duration']:.2f} s simulated, status {res.status}) "
-               f"-> {paths['timeseries']}, {paths['metrics']}")
+               f"-> {out}/")
+    for p in written:
+        typer.echo(f"  wrote {p}")
+    if anim is not None:
+        typer.echo(f"  animation: {anim.frames} frames rendered in {anim.seconds:.1f} s")
     rms, mx = m["rms_error"], m["max_error"]
     for k in rms:
         unit = "rad" if k == "theta" else "m"
@@ -302,6 +321,25 @@ def paper(as_json: JsonOpt = False) -> None:
                     for name, t in tables.items()})
         return
     typer.echo(format_tables(tables), nl=False)
+
+
+@app.command()
+def report(
+    out: Annotated[Path, typer.Option("--out", help="Folder for index.html.")] = Path("report"),
+) -> None:
+    """Write an HTML report: the paper's tables beside ours, every figure, the rig's sources."""
+    import time
+
+    from .report import write_report
+
+    if out.exists() and not out.is_dir():
+        raise UsageError(f"--out: '{out}' exists and is not a folder")
+    start = time.perf_counter()
+    page = write_report(out, progress=lambda text: typer.echo(f"  {text}", err=True))
+    size = page.stat().st_size / 1e6
+    typer.echo(f"report written to {page} ({size:.1f} MB, self-contained, "
+               f"{time.perf_counter() - start:.1f} s); open it in a browser: "
+               f"file://{page.resolve()}")
 
 
 @rig_app.command("show")

@@ -38,7 +38,7 @@ import numpy as np
 from numba import njit
 
 from .errors import ScenarioError
-from .kinematics import cable_lengths, length_accelerations, length_rates
+from .kinematics import length_accelerations, lengths_and_rates
 from .rig import GRAVITY, Rig
 
 __all__ = [
@@ -47,6 +47,7 @@ __all__ = [
     "convert_gains",
     "CordController",
     "controller_step",
+    "controller_update",
     "CONTROLLERS",
     "GAIN_UNITS",
     "MODE_POSITION",
@@ -188,9 +189,7 @@ def plan(
     t = np.arange(K) * dt
     s = trajectory.evaluate(t)
     pose, vel, acc = s.pose, s.velocity, s.acceleration
-    lengths = cable_lengths(rig, pose)
-    rates = length_rates(rig, pose, vel)
-    accs = length_accelerations(rig, pose, vel, acc)
+    lengths, rates = lengths_and_rates(rig, pose, vel)
     n = rig.n
     start = distribute(rig, pose[0], t_min=np.maximum(rig.t_min, pretension))
     if not bool(start.feasible):
@@ -213,6 +212,7 @@ def plan(
     if np.any(np.isnan(T)):
         alt = distribute(rig, pose, wrench=inertial)
         T = np.where(np.isnan(T), np.nan_to_num(alt.tensions), T)
+    accs = length_accelerations(rig, pose, vel, acc)
     r = rig.pulley_radius
     qd = -rates / r
     qdd = -accs / r
@@ -229,9 +229,12 @@ def plan(
     if controller == "pi+ff+tension":
         slack = dist.slack & dist.feasible[:, None]
         mode = _tension_modes(slack)
+    # the tables the compiled controller indexes: C-contiguous (k, i)
     return Reference(t=t, pose=pose, velocity=vel, acceleration=acc, lengths=lengths,
-                     length_rates=rates, encoder_lengths=enc, tensions=T, voltage_ff=volt,
-                     current_ff=cur, mode=mode, initial_tensions=T0)
+                     length_rates=rates, encoder_lengths=np.ascontiguousarray(enc),
+                     tensions=T, voltage_ff=np.ascontiguousarray(volt),
+                     current_ff=np.ascontiguousarray(cur), mode=np.ascontiguousarray(mode),
+                     initial_tensions=T0)
 
 
 def _tension_modes(slack: np.ndarray) -> np.ndarray:
@@ -250,7 +253,7 @@ def _tension_modes(slack: np.ndarray) -> np.ndarray:
     return mode
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def controller_step(k, counts, currents, l_init, cpm, cpr, enc_ref, v_ff, i_ff, mode, kp, ki,
                     kpi, kii, dt, vmax, levels, R, Ke_out, integ, integ_i, prev_counts,
                     prev_mode, duty):
@@ -264,6 +267,18 @@ def controller_step(k, counts, currents, l_init, cpm, cpr, enc_ref, v_ff, i_ff, 
     State (n,), updated in place: ``integ`` (m*s), ``integ_i`` (A*s), ``prev_counts``,
     ``prev_mode``.
     """
+    controller_update(k, counts, currents,
+                      (l_init, cpm, cpr, enc_ref, v_ff, i_ff, mode, kp, ki, kpi, kii, dt, vmax,
+                       levels, R, Ke_out, integ, integ_i, prev_counts, prev_mode, duty))
+
+
+@njit(cache=True, error_model="numpy")
+def controller_update(k, counts, currents, C):
+    """:func:`controller_step` with its arguments after ``currents`` as one tuple ``C``
+    (:meth:`CordController.kernel_args`): the form compiled loops call (one argument instead
+    of twenty keeps the call cheap). Fills ``C[-1]`` (the duties)."""
+    (l_init, cpm, cpr, enc_ref, v_ff, i_ff, mode, kp, ki, kpi, kii, dt, vmax, levels, R, Ke_out,
+     integ, integ_i, prev_counts, prev_mode, duty) = C
     n = counts.shape[0]
     K = enc_ref.shape[0]
     j = k if k < K else K - 1
@@ -380,6 +395,6 @@ class CordController:
             PWM duty per motor in [-1, 1] (positive winds in).
         """
         k = int(round(t * self.rate))
-        controller_step(k, np.ascontiguousarray(counts, float),
-                        np.ascontiguousarray(currents, float), *self.kernel_args())
+        controller_update(k, np.ascontiguousarray(counts, float),
+                          np.ascontiguousarray(currents, float), self.kernel_args())
         return self.duty.copy()

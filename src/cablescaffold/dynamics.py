@@ -40,6 +40,7 @@ __all__ = [
     "plant_params",
     "derivative",
     "rk4_step",
+    "rk4_finish",
     "Plant",
     "state_size",
     "STICK_TIME",
@@ -125,7 +126,7 @@ def state_size(n: int) -> int:
     return 6 + 3 * n
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def derivative(X, V, anchors, attachments, EA, cA, r, J, c, tau0, N, R, L, Kt, Ke, l0_zero,
                w_stick, mass, inertia, gravity, dX, T):
     """Right-hand side ``dX = f(X, V)``; also fills the cable tensions ``T`` (n,), N."""
@@ -183,7 +184,7 @@ def derivative(X, V, anchors, attachments, EA, cA, r, J, c, tau0, N, R, L, Kt, K
     dX[5] = mz / inertia
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def rk4_step(X, V, h, anchors, attachments, EA, cA, r, J, c, tau0, N, R, L, Kt, Ke, l0_zero,
              w_stick, mass, inertia, gravity, k1, k2, k3, k4, Xt, T):
     """Advance ``X`` in place by one classical Runge-Kutta step ``h`` (s) at voltages ``V``.
@@ -191,21 +192,33 @@ def rk4_step(X, V, h, anchors, attachments, EA, cA, r, J, c, tau0, N, R, L, Kt, 
     ``k1..k4``, ``Xt`` (6 + 3n,) and ``T`` (n,) are work arrays; ``T`` ends up holding the
     tensions of the last stage, not of the new state (call :func:`derivative` for those).
     """
-    m = X.shape[0]
     derivative(X, V, anchors, attachments, EA, cA, r, J, c, tau0, N, R, L, Kt, Ke, l0_zero,
                w_stick, mass, inertia, gravity, k1, T)
+    rk4_finish(X, V, h, (anchors, attachments, EA, cA, r, J, c, tau0, N, R, L, Kt, Ke,
+                         l0_zero, w_stick, mass, inertia, gravity), k1, k2, k3, k4, Xt, T)
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def rk4_finish(X, V, h, P, k1, k2, k3, k4, Xt, T):
+    """The rest of :func:`rk4_step` once ``k1 = f(X, V)`` is known: stages 2-4 and the update.
+
+    ``P`` is the plant's argument tuple (:meth:`PlantParams.as_tuple`). ``derivative`` into
+    ``k1`` then ``rk4_finish`` is exactly ``rk4_step``; the closed loop evaluates
+    ``derivative`` at the start of each period anyway (for the logged tensions), so this saves
+    it one evaluation per step. Taking the parameters as one tuple keeps the call cheap from
+    compiled loops (a call with each array as its own argument costs a reference-count update
+    per array).
+    """
+    m = X.shape[0]
     for j in range(m):
         Xt[j] = X[j] + 0.5 * h * k1[j]
-    derivative(Xt, V, anchors, attachments, EA, cA, r, J, c, tau0, N, R, L, Kt, Ke, l0_zero,
-               w_stick, mass, inertia, gravity, k2, T)
+    derivative(Xt, V, *P, k2, T)
     for j in range(m):
         Xt[j] = X[j] + 0.5 * h * k2[j]
-    derivative(Xt, V, anchors, attachments, EA, cA, r, J, c, tau0, N, R, L, Kt, Ke, l0_zero,
-               w_stick, mass, inertia, gravity, k3, T)
+    derivative(Xt, V, *P, k3, T)
     for j in range(m):
         Xt[j] = X[j] + h * k3[j]
-    derivative(Xt, V, anchors, attachments, EA, cA, r, J, c, tau0, N, R, L, Kt, Ke, l0_zero,
-               w_stick, mass, inertia, gravity, k4, T)
+    derivative(Xt, V, *P, k4, T)
     for j in range(m):
         X[j] += h / 6.0 * (k1[j] + 2.0 * k2[j] + 2.0 * k3[j] + k4[j])
 
@@ -307,7 +320,8 @@ class Plant:
 
     def step(self, V, duration: float) -> None:
         """Advance by ``duration`` (s) holding voltages ``V`` (n,), V."""
-        steps = max(1, int(round(duration / self.h)))
+        # never a longer step than self.h (rounding to nearest could give up to 1.5x)
+        steps = max(1, math.ceil(duration / self.h * (1.0 - 1e-9)))
         h = duration / steps
         Vv = np.ascontiguousarray(V, dtype=float)
         for _ in range(steps):

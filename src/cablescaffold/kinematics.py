@@ -33,6 +33,7 @@ __all__ = [
     "unit_vectors",
     "structure_matrix",
     "length_rates",
+    "lengths_and_rates",
     "length_accelerations",
     "pulley_angles",
     "pulley_rates",
@@ -76,12 +77,40 @@ def rotation(theta) -> np.ndarray:
     return np.stack([np.stack([c, -s], -1), np.stack([s, c], -1)], -2)
 
 
-def _world_offsets(points: np.ndarray, theta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """``R(theta) c`` for platform points ``c`` (k, 2): x and y parts, each (..., k)."""
-    c = np.cos(theta)[..., None]
-    s = np.sin(theta)[..., None]
-    px, py = points[:, 0], points[:, 1]
+def _world_offsets_pm(points: np.ndarray, theta) -> tuple[np.ndarray, np.ndarray]:
+    """``R(theta) c`` for platform points ``c`` (k, 2): x and y parts, each point-major
+    ``(k, ...)`` (contiguous along the leading axes of ``theta``)."""
+    theta = np.asarray(theta)
+    c = np.cos(theta)
+    s = np.sin(theta)
+    shape = (-1,) + (1,) * theta.ndim
+    px, py = points[:, 0].reshape(shape), points[:, 1].reshape(shape)
     return c * px - s * py, s * px + c * py
+
+
+def _world_offsets(points: np.ndarray, theta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``R(theta) c`` for platform points ``c`` (k, 2): x and y parts, each (..., k).
+
+    Computed point-major, ``(k, ...)``, and returned as ``(..., k)`` views: the arithmetic is
+    the same, element by element, but numpy's inner loops then run over the long time axis
+    instead of the k = 4 points (several times faster for time series), and every array
+    derived from these offsets keeps that memory order.
+    """
+    ox, oy = _world_offsets_pm(points, theta)
+    return np.moveaxis(ox, 0, -1), np.moveaxis(oy, 0, -1)
+
+
+def _frame_points(p: np.ndarray, points: np.ndarray) -> np.ndarray:
+    """``p + R(theta) c`` for platform points ``c`` (k, 2) at poses ``p`` (..., 3): (..., k, 2).
+
+    Built coordinate- and point-major, ``(2, k, ...)``, and returned as a ``(..., k, 2)``
+    view (same numbers as stacking ``(..., k)`` parts, without the slow short inner axes).
+    """
+    ox, oy = _world_offsets_pm(points, p[..., 2])
+    out = np.empty((2,) + ox.shape)
+    np.add(p[..., 0], ox, out=out[0])
+    np.add(p[..., 1], oy, out=out[1])
+    return np.moveaxis(out, (0, 1), (-1, -2))
 
 
 def attachment_points(rig: Rig, poses) -> np.ndarray:
@@ -96,9 +125,7 @@ def attachment_points(rig: Rig, poses) -> np.ndarray:
     -------
     ndarray, shape (..., n, 2), m
     """
-    p = _poses(poses)
-    ox, oy = _world_offsets(rig.attachments, p[..., 2])
-    return np.stack([p[..., 0, None] + ox, p[..., 1, None] + oy], -1)
+    return _frame_points(_poses(poses), rig.attachments)
 
 
 def platform_corners(rig: Rig, poses) -> np.ndarray:
@@ -116,8 +143,7 @@ def platform_corners(rig: Rig, poses) -> np.ndarray:
     p = _poses(poses)
     hb, ha = rig.platform_width / 2, rig.platform_height / 2
     local = np.array([[-hb, -ha], [hb, -ha], [hb, ha], [-hb, ha]])
-    ox, oy = _world_offsets(local, p[..., 2])
-    return np.stack([p[..., 0, None] + ox, p[..., 1, None] + oy], -1)
+    return _frame_points(p, local)
 
 
 def _vectors(rig: Rig, p: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
@@ -165,6 +191,44 @@ def cable_lengths(rig: Rig, poses) -> np.ndarray:
     """
     dx, dy, _, _ = _vectors(rig, _poses(poses))
     return np.sqrt(dx * dx + dy * dy)
+
+
+def lengths_and_rates(rig: Rig, poses, velocities=None):
+    """Cable lengths and, given velocities, their rates, in one compiled pass.
+
+    The same numbers as :func:`cable_lengths` and :func:`length_rates` (the same formulas in
+    the same order of operations, see :func:`cablescaffold._kernels.lengths_rates_batch`),
+    several times faster on long time series and with no temporaries.
+
+    Parameters
+    ----------
+    rig : Rig
+    poses : array_like, shape (..., 3), (m, m, rad)
+    velocities : array_like, shape (..., 3), (m/s, m/s, rad/s), optional
+
+    Returns
+    -------
+    lengths : ndarray, shape (..., n), m
+    rates : ndarray, shape (..., n), m/s
+        Only when ``velocities`` is given.
+    """
+    from ._kernels import lengths_rates_batch
+
+    p = _poses(poses)
+    batch = p.shape[:-1]
+    cols = p.reshape(-1, 3).T
+    x, y, th = (np.ascontiguousarray(c) for c in cols)
+    N = x.size
+    L = np.empty((rig.n, N))
+    if velocities is None:
+        lengths_rates_batch(rig.anchors, rig.attachments, x, y, th, x, y, th, False, L, L)
+        return np.moveaxis(L.reshape((rig.n, *batch)), 0, -1)
+    v = np.broadcast_to(_poses(velocities), p.shape).reshape(-1, 3).T
+    vx, vy, om = (np.ascontiguousarray(c) for c in v)
+    Ld = np.empty((rig.n, N))
+    lengths_rates_batch(rig.anchors, rig.attachments, x, y, th, vx, vy, om, True, L, Ld)
+    return (np.moveaxis(L.reshape((rig.n, *batch)), 0, -1),
+            np.moveaxis(Ld.reshape((rig.n, *batch)), 0, -1))
 
 
 def unit_vectors(rig: Rig, poses) -> np.ndarray:

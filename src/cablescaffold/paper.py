@@ -10,7 +10,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-__all__ = ["PAPER_TABLES", "TableRow", "paper_table", "paper_tables", "format_tables"]
+__all__ = ["PAPER_TABLES", "TableRow", "paper_table", "paper_tables", "format_tables",
+           "table_notes"]
 
 
 # (label, metric key, unit used by the paper, factor from SI to that unit, paper value)
@@ -127,21 +128,26 @@ def format_tables(tables: dict) -> str:
         for r in tab["rows"]:
             lines.append(f"  {r.label:16s} {r.unit:>4s} {r.paper:11.4g} {r.ours:11.4g} "
                          f"{r.ratio:10.2f}")
-        m = tab["metrics"]
-        extra = []
-        if "current" in m and name != "paper-sim":
-            fl = ", ".join(f"{v:.3f}" for v in m["current"]["fluctuation"].values())
-            extra.append(f"current fluctuation about a 0.2 s mean (A): {fl}")
-        sl = {k: v for k, v in m["slack"].items() if v["events"]}
-        if sl:
-            extra.append("slack: " + ", ".join(f"{k} {v['events']} times, {v['time']:.2f} s"
-                                               for k, v in sl.items()))
-        f = m["feasibility"]
-        if not f.get("wrench_closure_all_along", True):
-            extra.append(f"leaves the wrench-closure workspace at t = "
-                         f"{f['leaves_wrench_closure_at']:.2f} s "
-                         f"(min tension margin {f['min_margin']:.3f} N)")
-        extra.append(f"peak total mechanical power {m['power']['peak_mech_total']:.3g} W")
-        lines.extend(f"  ({e})" for e in extra)
+        lines.extend(f"  ({e})" for e in table_notes(name, tab))
         lines.append("")
     return "\n".join(lines)
+
+
+def table_notes(name: str, tab: dict) -> list[str]:
+    """Facts printed under a table: current fluctuation, slack, wrench closure, peak power."""
+    m = tab["metrics"]
+    extra = []
+    if "current" in m and name != "paper-sim":
+        fl = ", ".join(f"{v:.3f}" for v in m["current"]["fluctuation"].values())
+        extra.append(f"current fluctuation about a 0.2 s mean (A): {fl}")
+    sl = {k: v for k, v in m["slack"].items() if v["events"]}
+    if sl:
+        extra.append("slack: " + ", ".join(f"{k} {v['events']} times, {v['time']:.2f} s"
+                                           for k, v in sl.items()))
+    f = m["feasibility"]
+    if not f.get("wrench_closure_all_along", True):
+        extra.append(f"leaves the wrench-closure workspace at t = "
+                     f"{f['leaves_wrench_closure_at']:.2f} s "
+                     f"(min tension margin {f['min_margin']:.3f} N)")
+    extra.append(f"peak total mechanical power {m['power']['peak_mech_total']:.3g} W")
+    return extra

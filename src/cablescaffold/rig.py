@@ -31,7 +31,7 @@ from __future__ import annotations
 import math
 import re
 import tomllib
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from importlib import resources
 from pathlib import Path
 from typing import Any
@@ -332,6 +332,9 @@ def preset_names() -> list[str]:
     return sorted(p.name[:-5] for p in files.iterdir() if p.name.endswith(".toml"))
 
 
+_PRESETS: dict[str, Rig] = {}  # preset name -> validated rig (see load_rig)
+
+
 def _preset_text(name: str) -> str:
     return resources.files("cablescaffold").joinpath("presets", f"{name}.toml").read_text()
 
@@ -366,7 +369,14 @@ def load_rig(source: str | Path | Rig = "paper") -> Rig:
     text: str
     label: str
     if isinstance(source, str) and source in preset_names():
-        text, label = _preset_text(source), source
+        # a preset is a package file: parse and validate it once per process, then hand out
+        # copies (the arrays are read-only and shared; each copy has its own notes dict)
+        rig = _PRESETS.get(source)
+        if rig is None:
+            text = _preset_text(source)
+            rig = rig_from_dict(tomllib.loads(text), source=source, notes=_comments(text))
+            _PRESETS[source] = rig
+        return replace(rig, notes=dict(rig.notes))
     else:
         path = Path(source)
         if not path.is_file():

@@ -22,10 +22,10 @@ from pathlib import Path
 import numpy as np
 from numba import njit
 
-from .control import CordController, controller_step, plan
-from .dynamics import derivative, initial_state, plant_params, rk4_step, state_size
+from .control import CordController, controller_update, plan
+from .dynamics import derivative, initial_state, plant_params, rk4_finish, rk4_step, state_size
 from .errors import InfeasibleMotionError, SimulationDiverged
-from .kinematics import cable_lengths
+from .kinematics import lengths_and_rates
 from .rig import GRAVITY
 from .scenario import Scenario, load_scenario
 
@@ -40,13 +40,20 @@ FLUCTUATION_WINDOW = 0.2
 SLACK_TENSION = 1e-6
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _run(X, P, C, K, sub, h, quantize, cpr, noise, cur_res, vmax, n,
          log_X, log_T, log_duty, log_counts):
     """Compiled closed loop over K control periods; returns (status, k_fail).
 
     ``P``: plant kernel arguments; ``C``: controller kernel arguments (after counts, currents).
-    Logs the state at the start of each period (K + 1 rows) and the duty applied over it.
+    Logs the state at the start of each period and the duty applied over it, time along the
+    last axis (``log_X`` (m, K + 1), the others (n, K + 1)): each signal is one contiguous
+    row, so the numpy post-processing runs along long rows.
+
+    Per period: log and check the state, sample the sensors, run the controller, then one
+    right-hand side evaluation at the state with the new voltages gives both the logged
+    tensions (they depend on the state only) and the first Runge-Kutta stage
+    (:func:`~cablescaffold.dynamics.rk4_finish` completes the step).
     """
     m = X.shape[0]
     k1 = np.empty(m)
@@ -58,31 +65,38 @@ def _run(X, P, C, K, sub, h, quantize, cpr, noise, cur_res, vmax, n,
     counts = np.empty(n)
     currents = np.empty(n)
     V = np.zeros(n)
-    dX = np.empty(m)
     for k in range(K + 1):
-        derivative(X, V, *P, dX, T)  # tensions at the logged state
+        bad = False
         for j in range(m):
-            log_X[k, j] = X[j]
             v = X[j]
-            if not (abs(v) < 1e3):  # NaN or runaway
-                return 1, k
+            log_X[j, k] = v
+            if not (abs(v) < 1e3):  # NaN or runaway (DIVERGENCE_LIMIT)
+                bad = True
+        if bad:
+            return 1, k
         for i in range(n):
-            log_T[k, i] = T[i]
             q = X[6 + i] * cpr[i]
             counts[i] = math.floor(q) if quantize else q
-            log_counts[k, i] = counts[i]
+            log_counts[i, k] = counts[i]
             c = X[6 + 2 * n + i] + noise[k, i]
             if cur_res > 0:
                 c = cur_res * np.round(c / cur_res)
             currents[i] = c
         if k == K:
+            derivative(X, V, *P, k1, T)  # tensions at the last logged state
+            for i in range(n):
+                log_T[i, k] = T[i]
             break
-        controller_step(k, counts, currents, *C)
+        controller_update(k, counts, currents, C)
         duty = C[-1]
         for i in range(n):
-            log_duty[k, i] = duty[i]
+            log_duty[i, k] = duty[i]
             V[i] = duty[i] * vmax[i]
-        for _ in range(sub):
+        derivative(X, V, *P, k1, T)
+        for i in range(n):
+            log_T[i, k] = T[i]
+        rk4_finish(X, V, h, P, k1, k2, k3, k4, Xt, T)
+        for _ in range(sub - 1):
             rk4_step(X, V, h, *P, k1, k2, k3, k4, Xt, T)
     return 0, -1
 
@@ -144,6 +158,12 @@ class SimulationResult:
     def rig(self):
         """The rig simulated."""
         return self.scenario.rig
+
+    def plot(self, kind: str = "tracking", **kwargs):
+        """One figure of this run (matplotlib Figure); see :func:`cablescaffold.plots.plot`."""
+        from .plots import plot
+
+        return plot(self, kind, **kwargs)
 
     def columns(self) -> dict:
         """The time series as named 1-D columns (the CSV layout)."""
@@ -268,17 +288,18 @@ def simulate(scenario="paper-sim", force: bool = False, progress=None) -> Simula
     X0, l0z = initial_state(rig, ref.pose[0], ref.initial_tensions)
     params = plant_params(rig, l0z)
     dt = 1.0 / sc.rate
-    sub = max(1, int(round(dt / sc.step)))
+    # never a longer step than asked for (rounding to nearest could give up to 1.5x)
+    sub = max(1, math.ceil(dt / sc.step * (1.0 - 1e-9)))
     h = dt / sub
     K = ref.t.size - 1
     rng = np.random.default_rng(sc.seed)
     noise = rng.normal(0.0, sc.current_noise, (K + 1, n)) if sc.current_noise > 0 \
         else np.zeros((K + 1, n))
     m = state_size(n)
-    log_X = np.zeros((K + 1, m))
-    log_T = np.zeros((K + 1, n))
-    log_duty = np.zeros((K + 1, n))
-    log_counts = np.zeros((K + 1, n))
+    log_X = np.zeros((m, K + 1))
+    log_T = np.zeros((n, K + 1))
+    log_duty = np.zeros((n, K + 1))
+    log_counts = np.zeros((n, K + 1))
     X = X0.copy()
     P = params.as_tuple()
     C = ctrl.kernel_args()
@@ -294,31 +315,70 @@ def simulate(scenario="paper-sim", force: bool = False, progress=None) -> Simula
             f"scenario '{sc.name}': the simulation diverged at t = {kf * dt:.4f} s "
             "(non-finite or runaway state); try a smaller plant.step", time=kf * dt)
     t = ref.t
-    pose = log_X[:, :3]
-    vel = log_X[:, 3:6]
-    q = log_X[:, 6:6 + n]
-    qd = log_X[:, 6 + n:6 + 2 * n]
-    cur = log_X[:, 6 + 2 * n:]
-    volt = log_duty * ctrl.vmax
+    # (T, ...) views of the signal-major logs (time first, as everywhere; each column
+    # contiguous)
+    pose = log_X[:3].T
+    vel = log_X[3:6].T
+    q = log_X[6:6 + n].T
+    qd = log_X[6 + n:6 + 2 * n].T
+    cur = log_X[6 + 2 * n:].T
+    volt = log_duty.T * ctrl.vmax
     pm = rig.gear_ratio * rig.torque_constant * cur * qd
     pe = volt * cur
     res = SimulationResult(
         t=t, pose=pose, velocity=vel, pose_ref=ref.pose, velocity_ref=ref.velocity,
-        lengths=cable_lengths(rig, pose), lengths_ref=ref.lengths, tensions=log_T, q=q, qd=qd,
-        voltage=volt, current=cur, duty=log_duty, power_mech=pm, power_elec=pe,
-        counts=log_counts, scenario=sc, status=status, feasibility=feas,
+        lengths=lengths_and_rates(rig, pose), lengths_ref=ref.lengths, tensions=log_T.T, q=q,
+        qd=qd, voltage=volt, current=cur, duty=log_duty.T, power_mech=pm, power_elec=pe,
+        counts=log_counts.T, scenario=sc, status=status, feasibility=feas,
     )
     res.metrics = compute_metrics(res)
     return res
 
 
+@njit(cache=True, error_model="numpy")
+def _moving_mean_rows(x, w, out):
+    """Centred moving mean of each row of ``x`` (n, T) over ``w`` samples, edges held (as
+    ``np.pad(mode="edge")`` then a box filter); fills ``out`` (n, T).
+
+    A running window sum with compensated (Kahan) additions: O(T) and more accurate than a
+    convolution (error below one rounding of the mean, with no drift along the row).
+    """
+    n, K = x.shape
+    left = w // 2
+    for i in range(n):
+        s = 0.0
+        c = 0.0
+        for k in range(w):
+            y = x[i, min(max(k - left, 0), K - 1)] - c
+            t = s + y
+            c = (t - s) - y
+            s = t
+        out[i, 0] = s / w
+        for j in range(1, K):
+            y = x[i, min(max(j + w - 1 - left, 0), K - 1)] - c
+            t = s + y
+            c = (t - s) - y
+            s = t
+            y = -x[i, min(max(j - 1 - left, 0), K - 1)] - c
+            t = s + y
+            c = (t - s) - y
+            s = t
+            out[i, j] = s / w
+
+
 def _moving_mean(x: np.ndarray, w: int) -> np.ndarray:
+    """Centred moving mean over ``w`` samples along the time axis of ``x`` (T, n)."""
     if w <= 1:
         return x
-    kernel = np.ones(w) / w
-    pad = np.pad(x, ((w // 2, w - 1 - w // 2), (0, 0)), mode="edge")
-    return np.stack([np.convolve(pad[:, i], kernel, mode="valid") for i in range(x.shape[1])],
-                    -1)
+    rows = np.ascontiguousarray(np.asarray(x, float).T)
+    out = np.empty_like(rows)
+    _moving_mean_rows(rows, int(w), out)
+    return out.T
+
+
+def _rows(x) -> np.ndarray:
+    """A time series (T, k) as contiguous rows (k, T): one signal per row."""
+    return np.ascontiguousarray(np.asarray(x, float).T)
 
 
 def compute_metrics(res: SimulationResult) -> dict:
@@ -333,24 +393,47 @@ def compute_metrics(res: SimulationResult) -> dict:
         mean), ``slack`` (per cable: ``events``, ``time``), ``final_error``, ``status``,
         ``duration``, ``steps``.
     """
+    # Each signal as one contiguous row (k, T): the reductions along a row are the same
+    # (pairwise) sums as over a 1-D series, done for all signals in one call.
     n = res.n
-    e_l = res.lengths - res.lengths_ref
-    e_p = res.pose - res.pose_ref
-    rms = {f"l{i + 1}": float(np.sqrt(np.mean(e_l[:, i] ** 2))) for i in range(n)}
-    mx = {f"l{i + 1}": float(np.max(np.abs(e_l[:, i]))) for i in range(n)}
+    e_l = _rows(res.lengths) - _rows(res.lengths_ref)
+    e_p = _rows(res.pose) - _rows(res.pose_ref)
+    rms_l = np.sqrt(np.mean(e_l**2, axis=1))
+    rms_p = np.sqrt(np.mean(e_p**2, axis=1))
+    max_l = np.max(np.abs(e_l), axis=1)
+    max_p = np.max(np.abs(e_p), axis=1)
+    rms = {f"l{i + 1}": float(rms_l[i]) for i in range(n)}
+    mx = {f"l{i + 1}": float(max_l[i]) for i in range(n)}
     for j, k in enumerate(("x", "y", "theta")):
-        rms[k] = float(np.sqrt(np.mean(e_p[:, j] ** 2)))
-        mx[k] = float(np.max(np.abs(e_p[:, j])))
+        rms[k] = float(rms_p[j])
+        mx[k] = float(max_p[j])
     dt = float(res.t[1] - res.t[0]) if res.t.size > 1 else 1.0
-    ptot = np.sum(res.power_mech, -1)
-    etot = np.sum(res.power_elec, -1)
+    pm = _rows(res.power_mech)
+    pe = _rows(res.power_elec)
+    ptot = pm[0].copy()
+    etot = pe[0].copy()
+    for i in range(1, n):  # summed over the cables in order, as np.sum(..., -1)
+        ptot += pm[i]
+        etot += pe[i]
+    cur = _rows(res.current)
     w = max(1, int(round(FLUCTUATION_WINDOW / dt)))
-    fl = res.current - _moving_mean(res.current, w)
-    slack = {}
-    for i in range(n):
-        s = res.tensions[:, i] <= SLACK_TENSION
-        events = int(np.sum(s[1:] & ~s[:-1]) + (1 if s[0] else 0))
-        slack[f"cable{i + 1}"] = {"events": events, "time": float(np.sum(s) * dt)}
+    if w > 1:
+        mean = np.empty_like(cur)
+        _moving_mean_rows(cur, w, mean)
+        fl = cur - mean
+    else:
+        fl = np.zeros_like(cur)
+    cur_rms = np.sqrt(np.mean(cur**2, axis=1))
+    cur_peak = np.max(np.abs(cur), axis=1)
+    fl_rms = np.sqrt(np.mean(fl**2, axis=1))
+    ten = _rows(res.tensions)
+    t_max = np.max(ten, axis=1)
+    t_min = np.min(ten, axis=1)
+    sl = ten <= SLACK_TENSION
+    events = np.sum(sl[:, 1:] & ~sl[:, :-1], axis=1) + sl[:, 0]
+    slack_n = np.sum(sl, axis=1)
+    slack = {f"cable{i + 1}": {"events": int(events[i]), "time": float(slack_n[i] * dt)}
+             for i in range(n)}
     return {
         "scenario": res.scenario.name,
         "status": res.status,
@@ -358,9 +441,9 @@ def compute_metrics(res: SimulationResult) -> dict:
         "samples": int(res.t.size),
         "rms_error": rms,
         "max_error": mx,
-        "final_error": {**{f"l{i + 1}": float(e_l[-1, i]) for i in range(n)},
-                        "x": float(e_p[-1, 0]), "y": float(e_p[-1, 1]),
-                        "theta": float(e_p[-1, 2])},
+        "final_error": {**{f"l{i + 1}": float(e_l[i, -1]) for i in range(n)},
+                        "x": float(e_p[0, -1]), "y": float(e_p[1, -1]),
+                        "theta": float(e_p[2, -1])},
         "power": {
             "peak_mech_total": float(np.max(np.abs(ptot))),
             "rms_mech_total": float(np.sqrt(np.mean(ptot**2))),
@@ -368,15 +451,13 @@ def compute_metrics(res: SimulationResult) -> dict:
             "energy_elec": float(np.sum(etot) * dt),
         },
         "current": {
-            "rms": {f"i{i + 1}": float(np.sqrt(np.mean(res.current[:, i] ** 2)))
-                    for i in range(n)},
-            "peak": {f"i{i + 1}": float(np.max(np.abs(res.current[:, i]))) for i in range(n)},
-            "fluctuation": {f"i{i + 1}": float(np.sqrt(np.mean(fl[:, i] ** 2)))
-                            for i in range(n)},
+            "rms": {f"i{i + 1}": float(cur_rms[i]) for i in range(n)},
+            "peak": {f"i{i + 1}": float(cur_peak[i]) for i in range(n)},
+            "fluctuation": {f"i{i + 1}": float(fl_rms[i]) for i in range(n)},
         },
         "tension": {
-            "max": {f"t{i + 1}": float(np.max(res.tensions[:, i])) for i in range(n)},
-            "min": {f"t{i + 1}": float(np.min(res.tensions[:, i])) for i in range(n)},
+            "max": {f"t{i + 1}": float(t_max[i]) for i in range(n)},
+            "min": {f"t{i + 1}": float(t_min[i]) for i in range(n)},
         },
         "slack": slack,
         "feasibility": res.feasibility,

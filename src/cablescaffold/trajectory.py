@@ -523,10 +523,14 @@ class _Path:
         """q, q', q'' at path parameters ``s`` (1-D), each (N, 3)."""
         s = np.clip(s, 0.0, self.length)
         q, dq, ddq = (np.empty((s.size, 3)) for _ in range(3))
-        k = np.clip(np.searchsorted(self.starts, s, side="right") - 1, 0, len(self.pieces) - 1)
-        for i, piece in enumerate(self.pieces):
-            m = k == i
-            q[m, :2], dq[m, :2], ddq[m, :2] = piece.eval(s[m] - self.starts[i])
+        if len(self.pieces) == 1:  # one piece (a line): no masks needed, same numbers
+            q[:, :2], dq[:, :2], ddq[:, :2] = self.pieces[0].eval(s - self.starts[0])
+        else:
+            k = np.clip(np.searchsorted(self.starts, s, side="right") - 1, 0,
+                        len(self.pieces) - 1)
+            for i, piece in enumerate(self.pieces):
+                m = k == i
+                q[m, :2], dq[m, :2], ddq[m, :2] = piece.eval(s[m] - self.starts[i])
         q[:, 2], dq[:, 2], ddq[:, 2] = self.theta.eval(s)
         return q, dq, ddq
 
