@@ -603,20 +603,16 @@ def test_plant_step_is_never_longer_than_requested():
 # 8. the tension-held redundant cable
 # --------------------------------------------------------------------------------------------
 
-TENSION_XFAIL = (
-    "controller discrepancy: on paper-test1 (200 Hz) the tension-held cables 3 and 4 go slack "
-    "13 times (plain PI: 3, on cable 4). (1) The tension mode cancels the back-EMF with a "
-    "speed from encoder differences, a period (5 ms) late: the held winch loses its 0.52 N m s "
-    "of electrical damping and its cord mode (J/r^2 = 2 kg on ~2500 N/m, ~5.6 Hz) grows until "
-    "the cord slackens (frictionless rig: 26 slack events; 1 kHz: none; half the compensation: "
-    "3). (2) The dry-friction feed-forward flips by 2 tau0 (8 N of cord tension) at each "
-    "reversal of the planned pulley speed, against a 0.5 N set point"
-)
+# The tension mode once failed this at 0.5 N (13 slack events): it cancelled the back-EMF with
+# a speed from encoder differences a period late, removing the winch's electrical damping, and
+# its dry-friction feed-forward flipped by 2 tau0 (8 N of cord tension) at each reversal of the
+# planned pulley speed. Now the back-EMF is fed forward from the planned speed and the friction
+# feed-forward ramps over 2 mm/s; both set points must hold.
 
 
 @pytest.mark.parametrize(
     "tension_set",
-    [pytest.param(0.5, marks=pytest.mark.xfail(strict=True, reason=TENSION_XFAIL)), 2.0],
+    [0.5, 2.0],
     ids=["tension_set=0.5N(default)", "tension_set=2N"],
 )
 def test_tension_held_cable_avoids_slack(tension_set):

@@ -41,7 +41,9 @@ def structure_matrix_pose(anchors, attachments, x, y, th, W, L):
         L[i] = li
 
 
-@njit(cache=True)
+# An explicit signature: called with constant column numbers, numba would otherwise compile one
+# specialisation per combination (four, a second of compilation on a cold cache).
+@njit("float64(float64[:, ::1], int64, int64, int64)", cache=True)
 def _det3(W, i, j, k):
     return (
         W[0, i] * (W[1, j] * W[2, k] - W[1, k] * W[2, j])

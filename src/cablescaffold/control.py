@@ -20,8 +20,13 @@ Controllers (one compiled kernel, :func:`controller_step`, configured three ways
     compensated in the length reference.
 (c) ``"pi+ff+tension"``: as (b), but the redundant cable (the one at its lower bound in the
     planned distribution with ``t_min = tension_set``) is not position-controlled: its motor
-    runs a current loop holding ``tension_set`` (plus its friction and inertia), so it never
-    fights the other three and never goes slack.
+    runs a current loop on the current that holds ``tension_set`` plus its winch's inertia,
+    viscous and dry friction, with the back-EMF fed forward from the planned speed, so it does
+    not fight the other three. Where the pose stays in the wrench-closure workspace it does not
+    go slack (paper-test1: none, against 3 slack events of the plain PI); outside it (the end of
+    paper-test2) no distribution keeps every cable above ``tension_set`` and cables touch zero.
+    The dry friction at the pulley (0.1 N*m on the paper rig, 4 N of cord tension) is what
+    limits the accuracy of a tension held through the motor current.
 
 Gain units (the paper's Table 1 gives none; DESIGN.md item 7): internally ``Kp`` in V/m and
 ``Ki`` in V/(m*s). :func:`convert_gains` takes ``"V/m"``, ``"N*m/m"`` (stall torque per metre:
@@ -63,9 +68,17 @@ MODE_TENSION = 1
 # fighting the motor's own L/R (0.6 ms on the paper rig).
 CURRENT_KP_PER_OHM = 1.0
 CURRENT_TI = 5e-3
-# Smallest cable speed, m/s, at which the dry-friction feed-forward takes the sign of the
-# reference speed (below it, no dry-friction feed-forward: avoids chattering at rest).
-FF_SPEED_DEADBAND = 1e-4
+# Cable speed, m/s, over which the dry-friction feed-forward ramps from -tau0 to +tau0 as the
+# planned speed reverses (a step of 2 tau0 there would kick the cords; 2 mm/s is 4 % of the
+# paper's 5 cm/s).
+FF_SPEED_BAND = 2e-3
+# Share of the motor's electrical damping that the tension mode restores actively, from the
+# encoder speed. Off: measured on paper-test1 at 200 Hz, one count per period is 0.157 rad/s
+# of speed, which at Ke N / R = 0.57 A per rad/s is 3 N of cord tension of noise, and the
+# held cords slacken 35 times with it (none without). The back-EMF is fed forward from the
+# planned speed instead, which leaves the motor's own damping in place below the current
+# loop's bandwidth.
+ACTIVE_DAMPING = 0.0
 
 
 def convert_gains(rig: Rig, kp: float, ki: float, units: str, rate: float):
@@ -216,7 +229,7 @@ def plan(
     r = rig.pulley_radius
     qd = -rates / r
     qdd = -accs / r
-    friction = rig.dry_friction * np.sign(qd) * (np.abs(rates) > FF_SPEED_DEADBAND)
+    friction = rig.dry_friction * np.clip(-rates / FF_SPEED_BAND, -1.0, 1.0)
     tau = rig.winch_inertia * qdd + rig.viscous_damping * qd + friction + T * r
     kt_out = rig.gear_ratio * rig.torque_constant
     cur = tau / kt_out
@@ -254,22 +267,24 @@ def _tension_modes(slack: np.ndarray) -> np.ndarray:
 
 
 @njit(cache=True, error_model="numpy")
-def controller_step(k, counts, currents, l_init, cpm, cpr, enc_ref, v_ff, i_ff, mode, kp, ki,
-                    kpi, kii, dt, vmax, levels, R, Ke_out, integ, integ_i, prev_counts,
-                    prev_mode, duty):
+def controller_step(k, counts, currents, l_init, cpm, cpr, enc_ref, v_ff, i_ff, qd_ref, mode,
+                    kp, ki, kpi, kii, kdi, dt, vmax, levels, R, Ke_out, integ, integ_i,
+                    prev_counts, prev_mode, duty):
     """One control period of the cord controller (all cables); fills ``duty`` (n,) in [-1, 1].
 
-    Parameters (SI): ``k`` sample index into the reference tables ``enc_ref``, ``v_ff``,
-    ``i_ff``, ``mode`` (K, n); ``counts`` (n,) encoder counts since start; ``currents`` (n,)
-    measured, A; ``l_init`` (n,) lengths at start, m; ``cpm`` counts per m of cable; ``cpr``
-    counts per rad of pulley; ``kp`` V/m, ``ki`` V/(m*s), ``kpi`` V/A, ``kii`` V/(A*s) (n,);
+    Parameters (SI): ``k`` sample index into the reference tables ``enc_ref`` (m), ``v_ff``
+    (V), ``i_ff`` (A), ``qd_ref`` (rad/s), ``mode`` (K, n); ``counts`` (n,) encoder counts since
+    start; ``currents`` (n,) measured, A; ``l_init`` (n,) lengths at start, m; ``cpm`` counts
+    per m of cable; ``cpr`` counts per rad of pulley; ``kp`` V/m, ``ki`` V/(m*s), ``kpi`` V/A,
+    ``kii`` V/(A*s), ``kdi`` A*s/rad (active damping of the tension mode) (n,);
     ``dt`` s; ``vmax`` V and ``levels`` PWM levels (n,); ``R`` ohm, ``Ke_out`` V*s/rad (n,).
     State (n,), updated in place: ``integ`` (m*s), ``integ_i`` (A*s), ``prev_counts``,
     ``prev_mode``.
     """
     controller_update(k, counts, currents,
-                      (l_init, cpm, cpr, enc_ref, v_ff, i_ff, mode, kp, ki, kpi, kii, dt, vmax,
-                       levels, R, Ke_out, integ, integ_i, prev_counts, prev_mode, duty))
+                      (l_init, cpm, cpr, enc_ref, v_ff, i_ff, qd_ref, mode, kp, ki, kpi, kii, kdi,
+                       dt, vmax, levels, R, Ke_out, integ, integ_i, prev_counts, prev_mode,
+                       duty))
 
 
 @njit(cache=True, error_model="numpy")
@@ -277,8 +292,8 @@ def controller_update(k, counts, currents, C):
     """:func:`controller_step` with its arguments after ``currents`` as one tuple ``C``
     (:meth:`CordController.kernel_args`): the form compiled loops call (one argument instead
     of twenty keeps the call cheap). Fills ``C[-1]`` (the duties)."""
-    (l_init, cpm, cpr, enc_ref, v_ff, i_ff, mode, kp, ki, kpi, kii, dt, vmax, levels, R, Ke_out,
-     integ, integ_i, prev_counts, prev_mode, duty) = C
+    (l_init, cpm, cpr, enc_ref, v_ff, i_ff, qd_ref, mode, kp, ki, kpi, kii, kdi, dt, vmax, levels,
+     R, Ke_out, integ, integ_i, prev_counts, prev_mode, duty) = C
     n = counts.shape[0]
     K = enc_ref.shape[0]
     j = k if k < K else K - 1
@@ -300,12 +315,16 @@ def controller_update(k, counts, currents, C):
                 integ[i] += e * dt
             u = kp[i] * e + ki[i] * integ[i] + v_ff[j, i]
         else:
-            iset = i_ff[j, i]
+            # current loop on the planned current, with active damping: a current-driven
+            # motor loses the back-EMF damping (Kt Ke / R) that holds the cord-winch mode, so
+            # the speed error puts it back; the back-EMF is fed forward from the plan
+            iset = i_ff[j, i] - kdi[i] * (qd_est - qd_ref[j, i])
             ei = iset - currents[i]
-            u_try = R[i] * iset + Ke_out[i] * qd_est + kpi[i] * ei + kii[i] * (integ_i[i] + ei * dt)
+            u0 = R[i] * iset + Ke_out[i] * qd_ref[j, i] + kpi[i] * ei
+            u_try = u0 + kii[i] * (integ_i[i] + ei * dt)
             if not ((u_try > vmax[i] and ei > 0) or (u_try < -vmax[i] and ei < 0)):
                 integ_i[i] += ei * dt
-            u = R[i] * iset + Ke_out[i] * qd_est + kpi[i] * ei + kii[i] * integ_i[i]
+            u = u0 + kii[i] * integ_i[i]
         prev_mode[i] = mode[j, i]
         d = u / vmax[i]
         if d > 1.0:
@@ -313,7 +332,7 @@ def controller_update(k, counts, currents, C):
         elif d < -1.0:
             d = -1.0
         # PWM resolution: the bridge gets an integer level
-        duty[i] = np.round(d * levels[i]) / levels[i]
+        duty[i] = np.rint(d * levels[i]) / levels[i]  # round half to even, as np.round
 
 
 class CordController:
@@ -358,6 +377,10 @@ class CordController:
         self.cpr = np.ascontiguousarray(rig.counts_per_radian, float)
         self.R = np.ascontiguousarray(rig.resistance, float)
         self.Ke_out = np.ascontiguousarray(rig.gear_ratio * rig.back_emf_constant, float)
+        # active damping of the tension mode: the motor's own electrical damping, Ke_out / R
+        # amperes per rad/s of speed error (Kt Ke N^2 / R of torque per rad/s)
+        self.kdi = np.ascontiguousarray(self.Ke_out / rig.resistance * ACTIVE_DAMPING, float)
+        self.qd_ref = np.ascontiguousarray(-reference.length_rates / rig.pulley_radius, float)
         self.reset()
 
     def reset(self) -> None:
@@ -373,7 +396,8 @@ class CordController:
         """Arguments of :func:`controller_step` after ``(k, counts, currents)``."""
         ref = self.reference
         return (self.l_init, self.cpm, self.cpr, ref.encoder_lengths, ref.voltage_ff,
-                ref.current_ff, ref.mode, self.kp, self.ki, self.kpi, self.kii, self.dt,
+                ref.current_ff, self.qd_ref, ref.mode, self.kp, self.ki, self.kpi, self.kii,
+                self.kdi, self.dt,
                 self.vmax, self.levels, self.R, self.Ke_out, self.integ, self.integ_i,
                 self.prev_counts, self.prev_mode, self.duty)
 

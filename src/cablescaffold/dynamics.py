@@ -198,7 +198,7 @@ def rk4_step(X, V, h, anchors, attachments, EA, cA, r, J, c, tau0, N, R, L, Kt, 
                          l0_zero, w_stick, mass, inertia, gravity), k1, k2, k3, k4, Xt, T)
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@njit(cache=True, error_model="numpy")
 def rk4_finish(X, V, h, P, k1, k2, k3, k4, Xt, T):
     """The rest of :func:`rk4_step` once ``k1 = f(X, V)`` is known: stages 2-4 and the update.
 

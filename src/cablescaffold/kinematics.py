@@ -77,15 +77,25 @@ def rotation(theta) -> np.ndarray:
     return np.stack([np.stack([c, -s], -1), np.stack([s, c], -1)], -2)
 
 
-def _world_offsets_pm(points: np.ndarray, theta) -> tuple[np.ndarray, np.ndarray]:
+def _world_offsets_pm(points: np.ndarray, theta, out=None) -> tuple[np.ndarray, np.ndarray]:
     """``R(theta) c`` for platform points ``c`` (k, 2): x and y parts, each point-major
-    ``(k, ...)`` (contiguous along the leading axes of ``theta``)."""
+    ``(k, ...)`` (contiguous along the leading axes of ``theta``); into ``out`` (2, k, ...) if
+    given. ``c x - s y`` and ``s x + c y``, computed in place (no temporaries but one)."""
     theta = np.asarray(theta)
     c = np.cos(theta)
     s = np.sin(theta)
     shape = (-1,) + (1,) * theta.ndim
     px, py = points[:, 0].reshape(shape), points[:, 1].reshape(shape)
-    return c * px - s * py, s * px + c * py
+    if out is None:
+        out = np.empty((2, points.shape[0]) + theta.shape)
+    ox, oy = out[0], out[1]
+    tmp = np.multiply(s, py)
+    np.multiply(c, px, out=ox)
+    np.subtract(ox, tmp, out=ox)
+    np.multiply(c, py, out=tmp)
+    np.multiply(s, px, out=oy)
+    np.add(oy, tmp, out=oy)
+    return ox, oy
 
 
 def _world_offsets(points: np.ndarray, theta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -106,10 +116,10 @@ def _frame_points(p: np.ndarray, points: np.ndarray) -> np.ndarray:
     Built coordinate- and point-major, ``(2, k, ...)``, and returned as a ``(..., k, 2)``
     view (same numbers as stacking ``(..., k)`` parts, without the slow short inner axes).
     """
-    ox, oy = _world_offsets_pm(points, p[..., 2])
-    out = np.empty((2,) + ox.shape)
-    np.add(p[..., 0], ox, out=out[0])
-    np.add(p[..., 1], oy, out=out[1])
+    out = np.empty((2, points.shape[0]) + p.shape[:-1])
+    ox, oy = _world_offsets_pm(points, p[..., 2], out)
+    np.add(p[..., 0], ox, out=ox)
+    np.add(p[..., 1], oy, out=oy)
     return np.moveaxis(out, (0, 1), (-1, -2))
 
 

@@ -38,6 +38,7 @@ File format (SI units)::
 
 from __future__ import annotations
 
+import copy
 import math
 import tomllib
 from dataclasses import dataclass, field, replace
@@ -161,20 +162,31 @@ def load_scenario(source: str | Path | Scenario) -> Scenario:
     if isinstance(source, Scenario):
         return source
     if isinstance(source, str) and source in scenario_names():
-        text = resources.files("cablescaffold").joinpath("scenarios", f"{source}.toml")\
-            .read_text()
-        label, base = source, None
-    else:
-        path = Path(source)
-        if not path.is_file():
-            if isinstance(source, str) and not source.endswith(".toml") and "/" not in source:
-                raise ScenarioError(
-                    f"scenario '{source}': no such built-in scenario (built in: "
-                    f"{', '.join(scenario_names())}) and no such file"
-                )
-            raise ScenarioError(f"scenario file '{path}' not found")
-        text = path.read_text(encoding="utf-8")
-        label, base = str(path), path.parent
+        # a built-in scenario is package data: parsed and validated once per process; each
+        # caller gets its own copy of the mutable parts (the rig and trajectory are immutable)
+        sc = _BUILTIN.get(source)
+        if sc is None:
+            text = resources.files("cablescaffold").joinpath("scenarios", f"{source}.toml")\
+                .read_text()
+            sc = _BUILTIN[source] = _parse(text, source, None)
+        return replace(sc, trajectory_spec=copy.deepcopy(sc.trajectory_spec),
+                       notes=copy.deepcopy(sc.notes))
+    path = Path(source)
+    if not path.is_file():
+        if isinstance(source, str) and not source.endswith(".toml") and "/" not in source:
+            raise ScenarioError(
+                f"scenario '{source}': no such built-in scenario (built in: "
+                f"{', '.join(scenario_names())}) and no such file"
+            )
+        raise ScenarioError(f"scenario file '{path}' not found")
+    text = path.read_text(encoding="utf-8")
+    return _parse(text, str(path), path.parent)
+
+
+_BUILTIN: dict[str, Scenario] = {}  # built-in scenario name -> validated scenario
+
+
+def _parse(text: str, label: str, base: Path | None) -> Scenario:
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:

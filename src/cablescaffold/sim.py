@@ -23,7 +23,7 @@ import numpy as np
 from numba import njit
 
 from .control import CordController, controller_update, plan
-from .dynamics import derivative, initial_state, plant_params, rk4_finish, rk4_step, state_size
+from .dynamics import derivative, initial_state, plant_params, rk4_finish, state_size
 from .errors import InfeasibleMotionError, SimulationDiverged
 from .kinematics import lengths_and_rates
 from .rig import GRAVITY
@@ -50,10 +50,10 @@ def _run(X, P, C, K, sub, h, quantize, cpr, noise, cur_res, vmax, n,
     last axis (``log_X`` (m, K + 1), the others (n, K + 1)): each signal is one contiguous
     row, so the numpy post-processing runs along long rows.
 
-    Per period: log and check the state, sample the sensors, run the controller, then one
-    right-hand side evaluation at the state with the new voltages gives both the logged
-    tensions (they depend on the state only) and the first Runge-Kutta stage
-    (:func:`~cablescaffold.dynamics.rk4_finish` completes the step).
+    Per period: log and check the state, sample the sensors (``noise`` (K + 1, n), or one row
+    of zeros), run the controller, then one right-hand side evaluation at the state with the
+    new voltages gives both the logged tensions (they depend on the state only) and the first
+    Runge-Kutta stage (:func:`~cablescaffold.dynamics.rk4_finish` completes the step).
     """
     m = X.shape[0]
     k1 = np.empty(m)
@@ -74,30 +74,31 @@ def _run(X, P, C, K, sub, h, quantize, cpr, noise, cur_res, vmax, n,
                 bad = True
         if bad:
             return 1, k
+        kn = k if k < noise.shape[0] else noise.shape[0] - 1  # one row of zeros: no noise
         for i in range(n):
             q = X[6 + i] * cpr[i]
             counts[i] = math.floor(q) if quantize else q
             log_counts[i, k] = counts[i]
-            c = X[6 + 2 * n + i] + noise[k, i]
+            c = X[6 + 2 * n + i] + noise[kn, i]
             if cur_res > 0:
-                c = cur_res * np.round(c / cur_res)
+                c = cur_res * np.rint(c / cur_res)  # as np.round: half to even
             currents[i] = c
-        if k == K:
-            derivative(X, V, *P, k1, T)  # tensions at the last logged state
+        if k < K:
+            controller_update(k, counts, currents, C)
+            duty = C[-1]
             for i in range(n):
-                log_T[i, k] = T[i]
-            break
-        controller_update(k, counts, currents, C)
-        duty = C[-1]
-        for i in range(n):
-            log_duty[i, k] = duty[i]
-            V[i] = duty[i] * vmax[i]
-        derivative(X, V, *P, k1, T)
-        for i in range(n):
-            log_T[i, k] = T[i]
-        rk4_finish(X, V, h, P, k1, k2, k3, k4, Xt, T)
-        for _ in range(sub - 1):
-            rk4_step(X, V, h, *P, k1, k2, k3, k4, Xt, T)
+                log_duty[i, k] = duty[i]
+                V[i] = duty[i] * vmax[i]
+        for s in range(sub):
+            # derivative + rk4_finish is rk4_step; at the start of a period the same right-hand
+            # side gives the logged tensions
+            derivative(X, V, *P, k1, T)
+            if s == 0:
+                for i in range(n):
+                    log_T[i, k] = T[i]
+                if k == K:
+                    break
+            rk4_finish(X, V, h, P, k1, k2, k3, k4, Xt, T)
     return 0, -1
 
 
@@ -294,12 +295,14 @@ def simulate(scenario="paper-sim", force: bool = False, progress=None) -> Simula
     K = ref.t.size - 1
     rng = np.random.default_rng(sc.seed)
     noise = rng.normal(0.0, sc.current_noise, (K + 1, n)) if sc.current_noise > 0 \
-        else np.zeros((K + 1, n))
+        else np.zeros((1, n))
     m = state_size(n)
-    log_X = np.zeros((m, K + 1))
-    log_T = np.zeros((n, K + 1))
-    log_duty = np.zeros((n, K + 1))
-    log_counts = np.zeros((n, K + 1))
+    # every entry is written by _run, but the duty over the period after the last sample
+    log_X = np.empty((m, K + 1))
+    log_T = np.empty((n, K + 1))
+    log_duty = np.empty((n, K + 1))
+    log_duty[:, K] = 0.0
+    log_counts = np.empty((n, K + 1))
     X = X0.copy()
     P = params.as_tuple()
     C = ctrl.kernel_args()
@@ -376,9 +379,118 @@ def _moving_mean(x: np.ndarray, w: int) -> np.ndarray:
     return out.T
 
 
+# explicit signatures: one compilation each (constant arguments would otherwise give one
+# specialisation per value)
+@njit("float64(float64[::1], int64, int64)", cache=True, error_model="numpy")
+def _block_sum(a, lo, n):
+    """``a[lo:lo + n]`` summed as numpy sums a block of up to 128 values: eight interleaved
+    partial sums, combined pairwise, then the rest in order."""
+    if n < 8:
+        res = -0.0
+        for i in range(lo, lo + n):
+            res += a[i]
+        return res
+    r0, r1, r2, r3 = a[lo], a[lo + 1], a[lo + 2], a[lo + 3]
+    r4, r5, r6, r7 = a[lo + 4], a[lo + 5], a[lo + 6], a[lo + 7]
+    i = lo + 8
+    stop = lo + n - n % 8
+    while i < stop:
+        r0 += a[i]
+        r1 += a[i + 1]
+        r2 += a[i + 2]
+        r3 += a[i + 3]
+        r4 += a[i + 4]
+        r5 += a[i + 5]
+        r6 += a[i + 6]
+        r7 += a[i + 7]
+        i += 8
+    res = ((r0 + r1) + (r2 + r3)) + ((r4 + r5) + (r6 + r7))
+    while i < lo + n:
+        res += a[i]
+        i += 1
+    return res
+
+
+@njit("float64(float64[::1], int64, int64, float64[:, ::1])", cache=True,
+      error_model="numpy")
+def _pairwise_sum(a, lo, n, stack):
+    """Sum of ``a[lo:lo + n]`` in numpy's order (its pairwise summation: ``sum(lo, n) =
+    sum(lo, h) + sum(lo + h, n - h)`` with ``h = n // 2`` rounded down to a multiple of 8,
+    down to blocks of 128), so the figures below are what ``np.sum``/``np.mean`` give, bit for
+    bit. The recursion runs on an explicit stack, ``stack`` (4, 64) scratch (a recursive
+    compiled function does not load reliably from numba's cache)."""
+    if n <= 128:
+        return _block_sum(a, lo, n)
+    # stack rows: node start, node length, sum of its left half, 1.0 once that is known
+    sp = 0
+    cur_lo = lo
+    cur_n = n
+    while True:
+        while cur_n > 128:  # down to the leftmost block of the current node
+            h = cur_n // 2
+            h -= h % 8
+            stack[0, sp] = cur_lo
+            stack[1, sp] = cur_n
+            stack[3, sp] = 0.0
+            sp += 1
+            cur_n = h
+        v = _block_sum(a, cur_lo, cur_n)
+        while True:  # up: add finished halves, or go on with a pending right half
+            if sp == 0:
+                return v
+            p = sp - 1
+            if stack[3, p] == 0.0:
+                stack[2, p] = v
+                stack[3, p] = 1.0
+                node_lo = int(stack[0, p])
+                node_n = int(stack[1, p])
+                h = node_n // 2
+                h -= h % 8
+                cur_lo = node_lo + h
+                cur_n = node_n - h
+                break
+            v = stack[2, p] + v
+            sp -= 1
+
+
+@njit(cache=True, error_model="numpy")
+def _row_stats(a, b, diff, rms, amax, last, buf, stack):
+    """Per row of ``e = a - b`` (or ``e = a`` when not ``diff``), rows (k, T): RMS
+    ``sqrt(mean(e**2))``, ``max(|e|)`` (NaN if any is) and the last value, into the (k,)
+    arrays ``rms``, ``amax``, ``last``; ``buf`` (T,) and ``stack`` (4, 64) are scratch. One
+    pass, no temporaries."""
+    k, T = a.shape
+    for r in range(k):
+        m = 0.0
+        nan = False
+        for j in range(T):
+            e = a[r, j] - b[r, j] if diff else a[r, j]
+            buf[j] = e * e
+            v = abs(e)
+            if v > m:
+                m = v
+            elif v != v:
+                nan = True
+        rms[r] = math.sqrt((0.0 + _pairwise_sum(buf, 0, T, stack)) / T)
+        amax[r] = np.nan if nan else m
+        if diff:
+            last[r] = a[r, T - 1] - b[r, T - 1]
+        else:
+            last[r] = a[r, T - 1]
+
+
 def _rows(x) -> np.ndarray:
     """A time series (T, k) as contiguous rows (k, T): one signal per row."""
     return np.ascontiguousarray(np.asarray(x, float).T)
+
+
+def _stats(a, b=None, buf=None):
+    """RMS, max |.|, last value per row of ``a - b`` (or ``a``), rows (k, T): see _row_stats."""
+    k, T = a.shape
+    out = np.empty((3, k))
+    _row_stats(a, a if b is None else b, b is not None, out[0], out[1], out[2],
+               np.empty(T) if buf is None else buf, np.empty((4, 64)))
+    return out
 
 
 def compute_metrics(res: SimulationResult) -> dict:
@@ -393,15 +505,12 @@ def compute_metrics(res: SimulationResult) -> dict:
         mean), ``slack`` (per cable: ``events``, ``time``), ``final_error``, ``status``,
         ``duration``, ``steps``.
     """
-    # Each signal as one contiguous row (k, T): the reductions along a row are the same
-    # (pairwise) sums as over a 1-D series, done for all signals in one call.
+    # Each signal as one contiguous row (k, T); the compiled reductions give numpy's numbers
+    # (same summation order) without its temporaries.
     n = res.n
-    e_l = _rows(res.lengths) - _rows(res.lengths_ref)
-    e_p = _rows(res.pose) - _rows(res.pose_ref)
-    rms_l = np.sqrt(np.mean(e_l**2, axis=1))
-    rms_p = np.sqrt(np.mean(e_p**2, axis=1))
-    max_l = np.max(np.abs(e_l), axis=1)
-    max_p = np.max(np.abs(e_p), axis=1)
+    buf = np.empty(res.t.size)
+    rms_l, max_l, last_l = _stats(_rows(res.lengths), _rows(res.lengths_ref), buf)
+    rms_p, max_p, last_p = _stats(_rows(res.pose), _rows(res.pose_ref), buf)
     rms = {f"l{i + 1}": float(rms_l[i]) for i in range(n)}
     mx = {f"l{i + 1}": float(max_l[i]) for i in range(n)}
     for j, k in enumerate(("x", "y", "theta")):
@@ -410,22 +519,23 @@ def compute_metrics(res: SimulationResult) -> dict:
     dt = float(res.t[1] - res.t[0]) if res.t.size > 1 else 1.0
     pm = _rows(res.power_mech)
     pe = _rows(res.power_elec)
-    ptot = pm[0].copy()
-    etot = pe[0].copy()
+    tot = np.empty((2, res.t.size))
+    ptot, etot = tot[0], tot[1]
+    ptot[:] = pm[0]
+    etot[:] = pe[0]
     for i in range(1, n):  # summed over the cables in order, as np.sum(..., -1)
         ptot += pm[i]
         etot += pe[i]
+    rms_tot, peak_tot, _ = _stats(tot, None, buf)
     cur = _rows(res.current)
     w = max(1, int(round(FLUCTUATION_WINDOW / dt)))
+    cur_rms, cur_peak, _ = _stats(cur, None, buf)
     if w > 1:
         mean = np.empty_like(cur)
         _moving_mean_rows(cur, w, mean)
-        fl = cur - mean
+        fl_rms = _stats(cur, mean, buf)[0]
     else:
-        fl = np.zeros_like(cur)
-    cur_rms = np.sqrt(np.mean(cur**2, axis=1))
-    cur_peak = np.max(np.abs(cur), axis=1)
-    fl_rms = np.sqrt(np.mean(fl**2, axis=1))
+        fl_rms = np.zeros(n)
     ten = _rows(res.tensions)
     t_max = np.max(ten, axis=1)
     t_min = np.min(ten, axis=1)
@@ -441,13 +551,13 @@ def compute_metrics(res: SimulationResult) -> dict:
         "samples": int(res.t.size),
         "rms_error": rms,
         "max_error": mx,
-        "final_error": {**{f"l{i + 1}": float(e_l[i, -1]) for i in range(n)},
-                        "x": float(e_p[0, -1]), "y": float(e_p[1, -1]),
-                        "theta": float(e_p[2, -1])},
+        "final_error": {**{f"l{i + 1}": float(last_l[i]) for i in range(n)},
+                        "x": float(last_p[0]), "y": float(last_p[1]),
+                        "theta": float(last_p[2])},
         "power": {
-            "peak_mech_total": float(np.max(np.abs(ptot))),
-            "rms_mech_total": float(np.sqrt(np.mean(ptot**2))),
-            "peak_elec_total": float(np.max(np.abs(etot))),
+            "peak_mech_total": float(peak_tot[0]),
+            "rms_mech_total": float(rms_tot[0]),
+            "peak_elec_total": float(peak_tot[1]),
             "energy_elec": float(np.sum(etot) * dt),
         },
         "current": {
