@@ -201,10 +201,16 @@ def tensions4_batch(poses, wrenches, anchors, attachments, lo, hi, method, prevs
     L = np.empty(4)
     t = np.empty(4)
     h = np.empty(4)
+    wk = np.empty(3)
+    pk = np.empty(4)
     for k in range(N):
         structure_matrix_pose(anchors, attachments, poses[k, 0], poses[k, 1], poses[k, 2],
                               W, L)
-        f, c, r, a, b, m = tensions4_pose(W, wrenches[k], lo, hi, method, prevs[k], t, h)
+        for i in range(3):  # rows copied, not viewed: no reference counting per pose
+            wk[i] = wrenches[k, i]
+        for i in range(4):
+            pk[i] = prevs[k, i]
+        f, c, r, a, b, m = tensions4_pose(W, wk, lo, hi, method, pk, t, h)
         for i in range(4):
             T[k, i] = t[i]
             H[k, i] = h[i]
@@ -217,20 +223,22 @@ def tensions4_batch(poses, wrenches, anchors, attachments, lo, hi, method, prevs
 
 
 @njit(cache=True, error_model="numpy")
-def lengths_rates_batch(anchors, attachments, x, y, th, vx, vy, om, with_rates, L, Ld):
+def lengths_rates_batch(anchors, attachments, x, y, cth, sth, vx, vy, om, with_rates, L, Ld):
     """Cable lengths (and rates) over N poses, one pass: the formulas of
     :func:`cablescaffold.kinematics.cable_lengths` and
     :func:`~cablescaffold.kinematics.length_rates` in their order of operations (so the same
     numbers), without numpy's temporaries.
 
-    ``x, y, th`` (N,) pose, ``vx, vy, om`` (N,) its rate (read only when ``with_rates``);
-    fills ``L`` and, when ``with_rates``, ``Ld``, both (n, N) (cable-major rows), m and m/s.
+    ``x, y`` (N,) position, ``cth, sth`` (N,) cosine and sine of the angle (from numpy's
+    ``cos``/``sin``, as the array functions use), ``vx, vy, om`` (N,) the pose rate (read only
+    when ``with_rates``); fills ``L`` and, when ``with_rates``, ``Ld``, both (n, N)
+    (cable-major rows), m and m/s.
     """
     N = x.shape[0]
     n = anchors.shape[0]
     for k in range(N):
-        c = math.cos(th[k])
-        s = math.sin(th[k])
+        c = cth[k]
+        s = sth[k]
         for i in range(n):
             px = attachments[i, 0]
             py = attachments[i, 1]
@@ -244,3 +252,4 @@ def lengths_rates_batch(anchors, attachments, x, y, th, vx, vy, om, with_rates, 
                 ddx = -(vx[k] - om[k] * oy)
                 ddy = -(vy[k] + om[k] * ox)
                 Ld[i, k] = (dx * ddx + dy * ddy) / li
+

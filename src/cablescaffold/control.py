@@ -380,7 +380,9 @@ class CordController:
         # active damping of the tension mode: the motor's own electrical damping, Ke_out / R
         # amperes per rad/s of speed error (Kt Ke N^2 / R of torque per rad/s)
         self.kdi = np.ascontiguousarray(self.Ke_out / rig.resistance * ACTIVE_DAMPING, float)
-        self.qd_ref = np.ascontiguousarray(-reference.length_rates / rig.pulley_radius, float)
+        # -rates / r (the same numbers as rates / -r), straight into a C-ordered table
+        rates = np.asarray(reference.length_rates, float)
+        self.qd_ref = np.divide(rates, -rig.pulley_radius, out=np.empty(rates.shape))
         self.reset()
 
     def reset(self) -> None:

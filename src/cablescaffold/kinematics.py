@@ -227,16 +227,18 @@ def lengths_and_rates(rig: Rig, poses, velocities=None):
     p = _poses(poses)
     batch = p.shape[:-1]
     cols = p.reshape(-1, 3).T
-    x, y, th = (np.ascontiguousarray(c) for c in cols)
+    # contiguous and writeable (read-only inputs would compile a second kernel signature)
+    x, y, th = (np.require(c, float, ["C", "W"]) for c in cols)
+    c, s = np.cos(th), np.sin(th)  # numpy's, as _world_offsets
     N = x.size
     L = np.empty((rig.n, N))
     if velocities is None:
-        lengths_rates_batch(rig.anchors, rig.attachments, x, y, th, x, y, th, False, L, L)
+        lengths_rates_batch(rig.anchors, rig.attachments, x, y, c, s, x, y, x, False, L, L)
         return np.moveaxis(L.reshape((rig.n, *batch)), 0, -1)
     v = np.broadcast_to(_poses(velocities), p.shape).reshape(-1, 3).T
-    vx, vy, om = (np.ascontiguousarray(c) for c in v)
+    vx, vy, om = (np.require(c, float, ["C", "W"]) for c in v)
     Ld = np.empty((rig.n, N))
-    lengths_rates_batch(rig.anchors, rig.attachments, x, y, th, vx, vy, om, True, L, Ld)
+    lengths_rates_batch(rig.anchors, rig.attachments, x, y, c, s, vx, vy, om, True, L, Ld)
     return (np.moveaxis(L.reshape((rig.n, *batch)), 0, -1),
             np.moveaxis(Ld.reshape((rig.n, *batch)), 0, -1))
 

@@ -14,16 +14,20 @@ time and pose, unless ``force=True``, in which case it runs and the result is fl
 from __future__ import annotations
 
 import csv
+import hashlib
 import json
 import math
+import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 from numba import njit
 
+from . import control as _control
+from . import dynamics as _dynamics
 from .control import CordController, controller_update, plan
-from .dynamics import derivative, initial_state, plant_params, rk4_finish, state_size
+from .dynamics import derivative, initial_state, plant_params, rk4_stages, state_size
 from .errors import InfeasibleMotionError, SimulationDiverged
 from .kinematics import lengths_and_rates
 from .rig import GRAVITY
@@ -40,66 +44,92 @@ FLUCTUATION_WINDOW = 0.2
 SLACK_TENSION = 1e-6
 
 
-@njit(cache=True, error_model="numpy")
-def _run(X, P, C, K, sub, h, quantize, cpr, noise, cur_res, vmax, n,
-         log_X, log_T, log_duty, log_counts):
-    """Compiled closed loop over K control periods; returns (status, k_fail).
+def _source_stamp(*modules) -> int:
+    """A number that changes whenever the source of ``modules`` changes."""
+    h = hashlib.sha256()
+    for mod in modules:
+        h.update(Path(mod.__file__).read_bytes())
+    return int.from_bytes(h.digest()[:7], "little")
 
-    ``P``: plant kernel arguments; ``C``: controller kernel arguments (after counts, currents).
-    Logs the state at the start of each period and the duty applied over it, time along the
-    last axis (``log_X`` (m, K + 1), the others (n, K + 1)): each signal is one contiguous
-    row, so the numpy post-processing runs along long rows.
 
-    Per period: log and check the state, sample the sensors (``noise`` (K + 1, n), or one row
-    of zeros), run the controller, then one right-hand side evaluation at the state with the
-    new voltages gives both the logged tensions (they depend on the state only) and the first
-    Runge-Kutta stage (:func:`~cablescaffold.dynamics.rk4_finish` completes the step).
+def _make_run(size: int, stamp: int):
+    """The compiled closed loop for states of length ``size`` (0: any length): a constant
+    length lets the compiler unroll the Runge-Kutta updates (same arithmetic).
+
+    ``stamp`` (>= 0) identifies the source of the plant and controller kernels that the loop
+    compiles in: numba keys its on-disk cache on this file only, so without it an edit of
+    dynamics.py or control.py would keep running the old, cached loop.
     """
-    m = X.shape[0]
-    k1 = np.empty(m)
-    k2 = np.empty(m)
-    k3 = np.empty(m)
-    k4 = np.empty(m)
-    Xt = np.empty(m)
-    T = np.empty(n)
-    counts = np.empty(n)
-    currents = np.empty(n)
-    V = np.zeros(n)
-    for k in range(K + 1):
-        bad = False
-        for j in range(m):
-            v = X[j]
-            log_X[j, k] = v
-            if not (abs(v) < 1e3):  # NaN or runaway (DIVERGENCE_LIMIT)
-                bad = True
-        if bad:
-            return 1, k
-        kn = k if k < noise.shape[0] else noise.shape[0] - 1  # one row of zeros: no noise
-        for i in range(n):
-            q = X[6 + i] * cpr[i]
-            counts[i] = math.floor(q) if quantize else q
-            log_counts[i, k] = counts[i]
-            c = X[6 + 2 * n + i] + noise[kn, i]
-            if cur_res > 0:
-                c = cur_res * np.rint(c / cur_res)  # as np.round: half to even
-            currents[i] = c
-        if k < K:
-            controller_update(k, counts, currents, C)
-            duty = C[-1]
+
+    def _run(X, P, C, K, sub, h, quantize, cpr, noise, cur_res, vmax, n,
+             log_X, log_T, log_duty, log_counts):
+        """Compiled closed loop over K control periods; returns (status, k_fail).
+
+        ``P``: plant kernel arguments; ``C``: controller kernel arguments (after counts, currents).
+        Logs the state at the start of each period and the duty applied over it, time along the
+        last axis (``log_X`` (m, K + 1), the others (n, K + 1)): each signal is one contiguous
+        row, so the numpy post-processing runs along long rows.
+
+        Per period: log and check the state, sample the sensors (``noise`` (K + 1, n), or one row
+        of zeros), run the controller, then one right-hand side evaluation at the state with the
+        new voltages gives both the logged tensions (they depend on the state only) and the first
+        Runge-Kutta stage (:func:`~cablescaffold.dynamics.rk4_finish` completes the step).
+        """
+        if stamp < 0:  # never: makes the stamp part of the cache key
+            return 2, -1
+        m = X.shape[0] if size == 0 else size
+        k1 = np.empty(m)
+        k2 = np.empty(m)
+        k3 = np.empty(m)
+        k4 = np.empty(m)
+        Xt = np.empty(m)
+        T = np.empty(n)
+        counts = np.empty(n)
+        currents = np.empty(n)
+        V = np.zeros(n)
+        for k in range(K + 1):
+            bad = False
+            for j in range(m):
+                v = X[j]
+                log_X[j, k] = v
+                if not (abs(v) < 1e3):  # NaN or runaway (DIVERGENCE_LIMIT)
+                    bad = True
+            if bad:
+                return 1, k
+            kn = k if k < noise.shape[0] else noise.shape[0] - 1  # one row of zeros: no noise
             for i in range(n):
-                log_duty[i, k] = duty[i]
-                V[i] = duty[i] * vmax[i]
-        for s in range(sub):
-            # derivative + rk4_finish is rk4_step; at the start of a period the same right-hand
-            # side gives the logged tensions
-            derivative(X, V, *P, k1, T)
-            if s == 0:
+                q = X[6 + i] * cpr[i]
+                counts[i] = math.floor(q) if quantize else q
+                log_counts[i, k] = counts[i]
+                c = X[6 + 2 * n + i] + noise[kn, i]
+                if cur_res > 0:
+                    c = cur_res * np.rint(c / cur_res)  # as np.round: half to even
+                currents[i] = c
+            if k < K:
+                controller_update(k, counts, currents, C)
+                duty = C[-1]
                 for i in range(n):
-                    log_T[i, k] = T[i]
-                if k == K:
-                    break
-            rk4_finish(X, V, h, P, k1, k2, k3, k4, Xt, T)
-    return 0, -1
+                    log_duty[i, k] = duty[i]
+                    V[i] = duty[i] * vmax[i]
+            for s in range(sub):
+                # derivative + rk4_finish is rk4_step; at the start of a period the same right-hand
+                # side gives the logged tensions
+                derivative(X, V, *P, k1, T)
+                if s == 0:
+                    for i in range(n):
+                        log_T[i, k] = T[i]
+                    if k == K:
+                        break
+                rk4_stages(X, V, h, P, k1, k2, k3, k4, Xt, T, m)  # inlined, rk4_finish
+        return 0, -1
+
+    return njit(cache=True, error_model="numpy")(_run)
+
+
+_STAMP = _source_stamp(_dynamics, _control)
+# the paper rig's four cables (6 + 3 * 4 states), and any other size
+_run_4 = _make_run(18, _STAMP)
+_run = _make_run(0, _STAMP)
 
 
 @dataclass
@@ -227,8 +257,10 @@ def check_motion(scenario: Scenario, reference) -> dict:
 
     rig = scenario.rig
     acc = reference.acceleration
-    w = np.stack([-rig.mass * acc[:, 0], -rig.mass * acc[:, 1] - rig.mass * GRAVITY,
-                  -rig.inertia * acc[:, 2]], -1)
+    w = np.empty(acc.shape)  # (-m a_x, -m a_y - m g, -I alpha), column by column
+    np.multiply(-rig.mass, acc[:, 0], out=w[:, 0])
+    np.subtract(-rig.mass * acc[:, 1], rig.mass * GRAVITY, out=w[:, 1])
+    np.multiply(-rig.inertia, acc[:, 2], out=w[:, 2])
     ev = evaluate_poses(rig, reference.pose, w)
     k = ev.first_failure
     out: dict = {"ok": k is None,
@@ -243,7 +275,8 @@ def check_motion(scenario: Scenario, reference) -> dict:
     return out
 
 
-def simulate(scenario="paper-sim", force: bool = False, progress=None) -> SimulationResult:
+def simulate(scenario="paper-sim", force: bool = False, progress=None,
+             timings: dict | None = None) -> SimulationResult:
     """Run a closed-loop simulation.
 
     Parameters
@@ -255,6 +288,10 @@ def simulate(scenario="paper-sim", force: bool = False, progress=None) -> Simula
         Run a motion that the workspace check refuses (the result is flagged ``"forced"``).
     progress : callable, optional
         Called as ``progress(fraction)`` a few times during the run.
+    timings : dict, optional
+        Filled with the wall time of each stage, s: ``load``, ``plan``, ``check`` (workspace),
+        ``setup`` (controller, plant, logs), ``loop`` (the compiled closed loop), ``post``
+        (result arrays) and ``metrics`` (for benchmarks).
 
     Returns
     -------
@@ -267,12 +304,22 @@ def simulate(scenario="paper-sim", force: bool = False, progress=None) -> Simula
     SimulationDiverged
         Non-finite or runaway state; names the time.
     """
+    clock = [time.perf_counter()]
+
+    def stage(name):
+        if timings is not None:
+            clock.append(time.perf_counter())
+            timings[name] = clock[-1] - clock[-2]
+
     sc = load_scenario(scenario)
     rig = sc.rig
     n = rig.n
+    stage("load")
     ref = plan(rig, sc.trajectory, sc.rate, duration=sc.duration, controller=sc.controller,
                tension_set=sc.tension_set, pretension=sc.pretension)
+    stage("plan")
     feas = check_motion(sc, ref)
+    stage("check")
     status = "ok"
     if not feas["ok"]:
         if not force:
@@ -293,9 +340,10 @@ def simulate(scenario="paper-sim", force: bool = False, progress=None) -> Simula
     sub = max(1, math.ceil(dt / sc.step * (1.0 - 1e-9)))
     h = dt / sub
     K = ref.t.size - 1
-    rng = np.random.default_rng(sc.seed)
-    noise = rng.normal(0.0, sc.current_noise, (K + 1, n)) if sc.current_noise > 0 \
-        else np.zeros((1, n))
+    if sc.current_noise > 0:
+        noise = np.random.default_rng(sc.seed).normal(0.0, sc.current_noise, (K + 1, n))
+    else:
+        noise = np.zeros((1, n))
     m = state_size(n)
     # every entry is written by _run, but the duty over the period after the last sample
     log_X = np.empty((m, K + 1))
@@ -309,8 +357,11 @@ def simulate(scenario="paper-sim", force: bool = False, progress=None) -> Simula
     quantize = sc.encoder == "quantized"
     if progress is not None:
         progress(0.0)
-    code, kf = _run(X, P, C, K, sub, h, quantize, ctrl.cpr, noise, float(sc.current_resolution),
+    stage("setup")
+    run = _run_4 if m == 18 else _run
+    code, kf = run(X, P, C, K, sub, h, quantize, ctrl.cpr, noise, float(sc.current_resolution),
                     ctrl.vmax, n, log_X, log_T, log_duty, log_counts)
+    stage("loop")
     if progress is not None:
         progress(1.0)
     if code != 0:
@@ -334,7 +385,9 @@ def simulate(scenario="paper-sim", force: bool = False, progress=None) -> Simula
         qd=qd, voltage=volt, current=cur, duty=log_duty.T, power_mech=pm, power_elec=pe,
         counts=log_counts.T, scenario=sc, status=status, feasibility=feas,
     )
+    stage("post")
     res.metrics = compute_metrics(res)
+    stage("metrics")
     return res
 
 
@@ -344,29 +397,39 @@ def _moving_mean_rows(x, w, out):
     ``np.pad(mode="edge")`` then a box filter); fills ``out`` (n, T).
 
     A running window sum with compensated (Kahan) additions: O(T) and more accurate than a
-    convolution (error below one rounding of the mean, with no drift along the row).
+    convolution (error below one rounding of the mean, with no drift along the row). The rows
+    advance together, so that their dependency chains overlap.
     """
     n, K = x.shape
     left = w // 2
+    s = np.zeros(n)
+    c = np.zeros(n)
+    for k in range(w):
+        idx = min(max(k - left, 0), K - 1)
+        for i in range(n):
+            y = x[i, idx] - c[i]
+            t = s[i] + y
+            c[i] = (t - s[i]) - y
+            s[i] = t
     for i in range(n):
-        s = 0.0
-        c = 0.0
-        for k in range(w):
-            y = x[i, min(max(k - left, 0), K - 1)] - c
-            t = s + y
-            c = (t - s) - y
-            s = t
-        out[i, 0] = s / w
-        for j in range(1, K):
-            y = x[i, min(max(j + w - 1 - left, 0), K - 1)] - c
-            t = s + y
-            c = (t - s) - y
-            s = t
-            y = -x[i, min(max(j - 1 - left, 0), K - 1)] - c
-            t = s + y
-            c = (t - s) - y
-            s = t
-            out[i, j] = s / w
+        out[i, 0] = s[i] / w
+    for j in range(1, K):
+        i_in = min(max(j + w - 1 - left, 0), K - 1)
+        i_out = min(max(j - 1 - left, 0), K - 1)
+        for i in range(n):
+            si = s[i]
+            ci = c[i]
+            y = x[i, i_in] - ci
+            t = si + y
+            ci = (t - si) - y
+            si = t
+            y = -x[i, i_out] - ci
+            t = si + y
+            ci = (t - si) - y
+            si = t
+            s[i] = si
+            c[i] = ci
+            out[i, j] = si / w
 
 
 def _moving_mean(x: np.ndarray, w: int) -> np.ndarray:
@@ -480,8 +543,10 @@ def _row_stats(a, b, diff, rms, amax, last, buf, stack):
 
 
 def _rows(x) -> np.ndarray:
-    """A time series (T, k) as contiguous rows (k, T): one signal per row."""
-    return np.ascontiguousarray(np.asarray(x, float).T)
+    """A time series (T, k) as contiguous, writeable rows (k, T): one signal per row (a view
+    when the series is stored that way; read-only arrays would compile a second kernel
+    signature)."""
+    return np.require(np.asarray(x, float).T, float, ["C", "W"])
 
 
 def _stats(a, b=None, buf=None):

@@ -453,7 +453,10 @@ class _Line:
     length: float
 
     def eval(self, sig: np.ndarray):
-        pos = self.origin + sig[:, None] * self.direction
+        # column by column (origin + sig * direction): numpy's loops then run along sig
+        pos = np.empty((sig.size, 2), order="F")
+        np.add(self.origin[0], sig * self.direction[0], out=pos[:, 0])
+        np.add(self.origin[1], sig * self.direction[1], out=pos[:, 1])
         d = np.broadcast_to(self.direction, pos.shape)
         return pos, d, np.zeros_like(pos)
 
@@ -522,7 +525,8 @@ class _Path:
     def eval(self, s: np.ndarray):
         """q, q', q'' at path parameters ``s`` (1-D), each (N, 3)."""
         s = np.clip(s, 0.0, self.length)
-        q, dq, ddq = (np.empty((s.size, 3)) for _ in range(3))
+        # column-major (N, 3): each coordinate contiguous, for the column-wise arithmetic
+        q, dq, ddq = (np.empty((s.size, 3), order="F") for _ in range(3))
         if len(self.pieces) == 1:  # one piece (a line): no masks needed, same numbers
             q[:, :2], dq[:, :2], ddq[:, :2] = self.pieces[0].eval(s - self.starts[0])
         else:
@@ -570,6 +574,18 @@ class TrajectorySample:
             a = np.array(getattr(self, name), dtype=float)
             a.flags.writeable = False
             object.__setattr__(self, name, a)
+
+    @classmethod
+    def _owned(cls, t, pose, velocity, acceleration) -> TrajectorySample:
+        """A sample of arrays made for it (pose, velocity, acceleration: not copied again,
+        only made read-only; ``t`` is copied as usual)."""
+        out = object.__new__(cls)
+        t = np.array(t, dtype=float)
+        for name, a in (("t", t), ("pose", pose), ("velocity", velocity),
+                        ("acceleration", acceleration)):
+            a.flags.writeable = False
+            object.__setattr__(out, name, a)
+        return out
 
     @property
     def speed(self) -> np.ndarray:
@@ -635,12 +651,15 @@ class Trajectory:
         pose, vel, acc = self._state(np.clip(flat, 0.0, self._duration))
         before = flat < 0.0
         after = flat >= self._duration
-        pose[before] = self._start
-        pose[after] = self._goal
-        vel[before | after] = 0.0
-        acc[before | after] = 0.0
+        rest = before | after
+        if rest.any():
+            pose[before] = self._start
+            pose[after] = self._goal
+            vel[rest] = 0.0
+            acc[rest] = 0.0
         shape = tt.shape + (3,)
-        return TrajectorySample(tt, pose.reshape(shape), vel.reshape(shape), acc.reshape(shape))
+        return TrajectorySample._owned(tt, pose.reshape(shape), vel.reshape(shape),
+                                       acc.reshape(shape))
 
     def sample(self, rate) -> TrajectorySample:
         """The reference on a uniform time grid that ends exactly at ``duration``.
@@ -703,8 +722,13 @@ class PathTrajectory(Trajectory):
     def _state(self, t):
         s, sd, sdd = self._profile(t)
         q, dq, ddq = self._path.eval(s)
-        vel = dq * sd[:, None]
-        acc = ddq * (sd**2)[:, None] + dq * sdd[:, None]
+        # vel = dq sd, acc = ddq sd^2 + dq sdd, column by column (long contiguous loops)
+        vel = np.empty_like(dq)
+        acc = np.empty_like(ddq)
+        sd2 = sd**2
+        for j in range(q.shape[1]):
+            np.multiply(dq[:, j], sd, out=vel[:, j])
+            np.add(ddq[:, j] * sd2, dq[:, j] * sdd, out=acc[:, j])
         return q, vel, acc
 
     def progress(self, t) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
