@@ -396,8 +396,10 @@ def test_friction_kinetic_regime_acceleration():
     qd = plant.X[IQD]
     J = RIG.winch_inertia
     w_stick = RIG.dry_friction * dy.STICK_TIME / J
-    # precondition: every pulley slides, outside the stick band, in the voltage's direction
-    assert np.all(np.abs(qd) > 10 * w_stick)
+    # precondition: every pulley slides, well outside the stick band (twice its half-width:
+    # the calibrated tau0 of the paper rig makes the band 1.75 rad/s wide), in the voltage's
+    # direction
+    assert np.all(np.abs(qd) > 2 * w_stick)
     assert np.all(np.sign(qd) == np.sign(V))
     T = plant.tensions  # at the current state (they do not depend on V)
     expected = (RIG.gear_ratio * RIG.torque_constant * plant.X[II] - T * RIG.pulley_radius

@@ -607,13 +607,15 @@ def test_plant_step_is_never_longer_than_requested():
 # a speed from encoder differences a period late, removing the winch's electrical damping, and
 # its dry-friction feed-forward flipped by 2 tau0 (8 N of cord tension) at each reversal of the
 # planned pulley speed. Now the back-EMF is fed forward from the planned speed and the friction
-# feed-forward ramps over 2 mm/s; both set points must hold.
+# feed-forward ramps over 2 mm/s. With the calibrated dry friction (1.08 N m) the default set
+# point is 1 N (control.DEFAULT_TENSION_SET; 0.5 N slackens at stops, where the static friction
+# is indeterminate within +-tau0); both set points below must hold.
 
 
 @pytest.mark.parametrize(
     "tension_set",
-    [0.5, 2.0],
-    ids=["tension_set=0.5N(default)", "tension_set=2N"],
+    [1.0, 2.0],
+    ids=["tension_set=1N(default)", "tension_set=2N"],
 )
 def test_tension_held_cable_avoids_slack(tension_set):
     pi = run("paper-test1")
@@ -629,6 +631,9 @@ def test_tension_held_cable_avoids_slack(tension_set):
     assert ev < ev_pi
     for i in held:
         assert res.metrics["slack"][f"cable{i + 1}"]["events"] == 0
-    # tracking not worse than twice the PI's, for every RMS error
-    for k in METRIC_KEYS:
-        assert res.metrics["rms_error"][k] <= 2.0 * pi.metrics["rms_error"][k], k
+    # the platform tracks no worse than with the paper's PI (what the held cable is for: not
+    # fighting the others). Cord-length errors are not compared: the position-held cords carry
+    # the internal force of the set tension (up to ~27 N on cord 1 here), and their stretch
+    # is compensated from the planned, not the actual, tensions
+    for k in ("x", "y", "theta"):
+        assert res.metrics["rms_error"][k] <= pi.metrics["rms_error"][k], k

@@ -15,7 +15,6 @@ from __future__ import annotations
 
 import math
 
-import numpy as np
 from scipy.optimize import minimize_scalar
 
 from cablescaffold import simulate
@@ -24,6 +23,7 @@ from cablescaffold.rig import load_rig, rig_from_dict, rig_to_dict
 from cablescaffold.scenario import load_scenario, scenario_from_dict
 
 SCENARIOS = ("paper-test1", "paper-test2")
+PRIOR = 0.1  # N*m, the value chosen from the motor's physics before calibration
 
 
 def rig_with_friction(tau0: float):
@@ -57,9 +57,9 @@ def main() -> None:
     print(f"calibrated dry friction tau0 = {best:.3f} N*m at the pulley "
           f"(cost {res.fun:.4f}, {res.nfev} evaluations)")
     print(f"RMS log-ratio of the 8 current rows: {math.sqrt(res.fun / 8):.3f}")
-    lo, hi = rows(0.1), rows(best)
-    print(f"{'scenario':12s} {'row':14s} {'paper':>8s} {'tau0=0.1':>9s} "
-          f"{'tau0=%.2f' % best:>9s}")
+    lo, hi = rows(PRIOR), rows(best)
+    print(f"{'scenario':12s} {'row':14s} {'paper':>8s} {f'tau0={PRIOR:g}':>9s} "
+          f"{f'tau0={best:.2f}':>9s}")
     for name in SCENARIOS:
         for a, b in zip(lo[name], hi[name], strict=True):
             print(f"{name:12s} {a.label:14s} {a.paper:8.3f} {a.ours:9.3f} {b.ours:9.3f} {a.unit}")
@@ -67,10 +67,9 @@ def main() -> None:
         abs(b.ours / a.ours - 1)
         for name in SCENARIOS for a, b in zip(lo[name], hi[name], strict=True) if a.unit == "cm"
     )
-    print(f"largest change of a tracking-error row between tau0 = 0.1 and {best:.2f}: "
+    print(f"largest change of a tracking-error row between tau0 = {PRIOR:g} and {best:.2f}: "
           f"{100 * err_change:.2f} %")
     print(f"({len(PAPER_TABLES)} paper tables; Table 2 has no currents)")
-    _ = np
 
 
 if __name__ == "__main__":

@@ -72,6 +72,13 @@ CURRENT_TI = 5e-3
 # planned speed reverses (a step of 2 tau0 there would kick the cords; 2 mm/s is 4 % of the
 # paper's 5 cm/s).
 FF_SPEED_BAND = 2e-3
+# Set tension of the held (redundant) cable, N, and lowest planned tension of the feed-forward
+# distribution. Measured on the paper rig with its calibrated dry friction (1.08 N m at the
+# pulley, 43 N of cord tension): at 0.5 N the held cord of paper-test1 slackens 18 times (the
+# friction at each stop and reversal is indeterminate within +-tau0 and the current loop cannot
+# see it), at 1 N and above never; higher set points raise every other tension with the
+# internal force (2 N: peaks of 43 N of the 80 N limit).
+DEFAULT_TENSION_SET = 1.0
 # Share of the motor's electrical damping that the tension mode restores actively, from the
 # encoder speed. Off: measured on paper-test1 at 200 Hz, one count per period is 0.157 rad/s
 # of speed, which at Ke N / R = 0.57 A per rad/s is 3 N of cord tension of noise, and the
@@ -164,7 +171,7 @@ def plan(
     rate: float,
     duration: float | None = None,
     controller: str = "pi",
-    tension_set: float = 0.5,
+    tension_set: float = None,
     pretension: float = 0.5,
 ) -> Reference:
     """Plan the references of a motion at the control rate.
@@ -218,6 +225,8 @@ def plan(
     # inertial + gravity wrench: W t = M a - w_g  <=>  W t + (w_g - M a) = 0
     inertial = np.stack([-rig.mass * acc[:, 0], -rig.mass * acc[:, 1] - rig.mass * GRAVITY,
                          -rig.inertia * acc[:, 2]], -1)
+    if tension_set is None:
+        tension_set = DEFAULT_TENSION_SET
     lo = np.maximum(rig.t_min, tension_set)
     dist = distribute(rig, pose, wrench=inertial, t_min=lo)
     T = np.where(dist.feasible[:, None], dist.tensions, np.nan)

@@ -23,7 +23,7 @@ File format (SI units)::
     gain_units = "N*m/m"           # V/m | N*m/m | pwm/count
     rate = 1000.0                  # Hz
     pwm = true                     # quantise duties to the driver's PWM resolution
-    tension_set = 0.5              # N, redundant cable (pi+ff+tension) and lowest planned
+    tension_set = 1.0              # N, redundant cable (pi+ff+tension) and lowest planned
 
     [sensors]
     encoder = "quantized"          # quantized | ideal
@@ -46,6 +46,7 @@ from importlib import resources
 from pathlib import Path
 from typing import Any
 
+from .control import DEFAULT_TENSION_SET
 from .errors import ScenarioError, TrajectoryError
 from .rig import Rig, load_rig
 
@@ -66,7 +67,7 @@ class Scenario:
     gain_units: str = "N*m/m"
     rate: float = 1000.0
     pwm: bool = True
-    tension_set: float = 0.5
+    tension_set: float = DEFAULT_TENSION_SET
     encoder: str = "quantized"
     current_noise: float = 0.0
     current_resolution: float = 0.0
