@@ -21,7 +21,7 @@ NULL_RTOL = 1e-10
 METHOD_CODES = {"min": 0, "mid": 1, "closest": 2}
 
 
-@njit(cache=True, fastmath=False)
+@njit(cache=True, error_model="numpy")
 def structure_matrix_pose(anchors, attachments, x, y, th, W, L):
     """Fill ``W`` (3, n) and lengths ``L`` (n,) for one pose (x, y, th) in (m, m, rad)."""
     c = math.cos(th)
@@ -52,7 +52,7 @@ def _det3(W, i, j, k):
     )
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def tensions4_pose(W, w, lo, hi, method, prev, t, h):
     """Tension distribution of a 4-cable platform at one pose.
 
@@ -147,9 +147,15 @@ def tensions4_pose(W, w, lo, hi, method, prev, t, h):
             lam_lo = max(lam_lo, l2)
             lam_hi = min(lam_hi, l1)
     empty = lam_lo > lam_hi + TENSION_TOL
-    # margin: min over (rising j, falling k) crossings (see statics._max_min_margin)
-    margin = np.inf
-    lam_m = 0.0
+    # margin: max over lam of min_i min(t_i - lo_i, hi_i - t_i). Each cable with h_i != 0
+    # gives a rising line up_j + |h_j| lam and a falling line down_k - |h_k| lam; the lower
+    # envelope of all lines is concave and stays below the crossing value
+    # v_jk = (up_j |h_k| + down_k |h_j|) / (|h_j| + |h_k|) of any rising/falling pair, and an
+    # active pair crosses at the optimum: so the maximum is exactly min_jk v_jk. The pairs are
+    # compared as fractions (positive denominators), dividing once at the end.
+    best_num = np.inf
+    best_den = 1.0
+    best_lam = 0.0
     for j in range(4):
         aj = abs(h[j])
         if aj <= NULL_RTOL:
@@ -160,10 +166,14 @@ def tensions4_pose(W, w, lo, hi, method, prev, t, h):
             if ak <= NULL_RTOL:
                 continue
             down = hi[k] - tp[k] if h[k] > 0 else tp[k] - lo[k]
-            v = (up * ak + down * aj) / (aj + ak)
-            if v < margin:
-                margin = v
-                lam_m = (down - up) / (aj + ak)
+            num = up * ak + down * aj
+            den = aj + ak
+            if num * best_den < best_num * den:
+                best_num = num
+                best_den = den
+                best_lam = down - up
+    margin = best_num / best_den
+    lam_m = best_lam / best_den
     margin = min(margin, flat_min)
     feasible = not (empty or below or above)
     if feasible:
@@ -190,7 +200,7 @@ def tensions4_pose(W, w, lo, hi, method, prev, t, h):
     return feasible, closure, reason, lam_lo, lam_hi, margin
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def tensions4_batch(poses, wrenches, anchors, attachments, lo, hi, method, prevs,
                     T, H, feasible, closure, reason, interval, margin):
     """:func:`tensions4_pose` over poses (N, 3) with wrenches (N, 3) and prevs (N, 4);
