@@ -120,7 +120,12 @@ def tensions4_pose(W, w, lo, hi, method, prev, t, h):
     tp1 = W[0, 1] * y0 + W[1, 1] * y1 + W[2, 1] * y2
     tp2 = W[0, 2] * y0 + W[1, 2] * y1 + W[2, 2] * y2
     tp3 = W[0, 3] * y0 + W[1, 3] * y1 + W[2, 3] * y2
-    tp = (tp0, tp1, tp2, tp3)
+    # the particular solution lives in t until the null-space step is added at the end
+    t[0] = tp0
+    t[1] = tp1
+    t[2] = tp2
+    t[3] = tp3
+    tp = t
     lam_lo = -np.inf
     lam_hi = np.inf
     below = False
@@ -189,7 +194,7 @@ def tensions4_pose(W, w, lo, hi, method, prev, t, h):
     else:
         lam = lam_m
     for i in range(4):
-        t[i] = tp[i] + lam * h[i]
+        t[i] += lam * h[i]
     reason = 0
     if empty:
         reason = 1
