@@ -22,19 +22,27 @@ METHOD_CODES = {"min": 0, "mid": 1, "closest": 2}
 
 
 @njit(cache=True, error_model="numpy")
+def cable_geometry(anchors, attachments, i, x, y, c, s):
+    """Geometry of cable ``i`` at pose (x, y) with ``c, s = cos, sin(theta)``: the attachment
+    offset ``R c_i`` (ox, oy), m, the length l, m, and the unit vector towards the anchor
+    (ux, uy). The one per-pose implementation of the cable geometry: statics and the plant
+    both call it."""
+    ox = c * attachments[i, 0] - s * attachments[i, 1]
+    oy = s * attachments[i, 0] + c * attachments[i, 1]
+    dx = anchors[i, 0] - (x + ox)
+    dy = anchors[i, 1] - (y + oy)
+    li = math.sqrt(dx * dx + dy * dy)
+    return ox, oy, li, dx / li, dy / li
+
+
+@njit(cache=True, error_model="numpy")
 def structure_matrix_pose(anchors, attachments, x, y, th, W, L):
     """Fill ``W`` (3, n) and lengths ``L`` (n,) for one pose (x, y, th) in (m, m, rad)."""
     c = math.cos(th)
     s = math.sin(th)
     n = anchors.shape[0]
     for i in range(n):
-        ox = c * attachments[i, 0] - s * attachments[i, 1]
-        oy = s * attachments[i, 0] + c * attachments[i, 1]
-        dx = anchors[i, 0] - (x + ox)
-        dy = anchors[i, 1] - (y + oy)
-        li = math.sqrt(dx * dx + dy * dy)
-        ux = dx / li
-        uy = dy / li
+        ox, oy, li, ux, uy = cable_geometry(anchors, attachments, i, x, y, c, s)
         W[0, i] = ux
         W[1, i] = uy
         W[2, i] = ox * uy - oy * ux

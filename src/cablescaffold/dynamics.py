@@ -32,6 +32,7 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
+from ._kernels import cable_geometry
 from .kinematics import cable_lengths
 from .rig import GRAVITY, Rig
 
@@ -142,13 +143,7 @@ def derivative(X, V, anchors, attachments, EA, cA, r, J, c, tau0, N, R, L, Kt, K
         q = X[6 + i]
         qd = X[6 + n + i]
         cur = X[6 + 2 * n + i]
-        ox = cs * attachments[i, 0] - sn * attachments[i, 1]
-        oy = sn * attachments[i, 0] + cs * attachments[i, 1]
-        dx = anchors[i, 0] - (x + ox)
-        dy = anchors[i, 1] - (y + oy)
-        li = math.sqrt(dx * dx + dy * dy)
-        ux = dx / li
-        uy = dy / li
+        ox, oy, li, ux, uy = cable_geometry(anchors, attachments, i, x, y, cs, sn)
         # d(d)/dt = -(v + omega x o)
         ldot = -(ux * (vx - om * oy) + uy * (vy + om * ox))
         l0 = l0_zero[i] - r[i] * q

@@ -24,6 +24,7 @@ from pathlib import Path
 import numpy as np
 from numba import njit
 
+from . import _kernels
 from . import control as _control
 from . import dynamics as _dynamics
 from .control import CordController, controller_update, plan
@@ -58,7 +59,7 @@ def _make_run(size: int, stamp: int):
 
     ``stamp`` (>= 0) identifies the source of the plant and controller kernels that the loop
     compiles in: numba keys its on-disk cache on this file only, so without it an edit of
-    dynamics.py or control.py would keep running the old, cached loop.
+    dynamics.py, control.py or _kernels.py would keep running the old, cached loop.
     """
 
     def _run(X, P, C, K, sub, h, quantize, cpr, noise, cur_res, vmax, n,
@@ -126,7 +127,7 @@ def _make_run(size: int, stamp: int):
     return njit(cache=True, error_model="numpy")(_run)
 
 
-_STAMP = _source_stamp(_dynamics, _control)
+_STAMP = _source_stamp(_dynamics, _control, _kernels)
 # the paper rig's four cables (6 + 3 * 4 states), and any other size
 _run_4 = _make_run(18, _STAMP)
 _run = _make_run(0, _STAMP)

@@ -262,6 +262,25 @@ def _eval_phases(ph: _Phases, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np
     return s, np.where(rest, 0.0, sd), np.where(rest, 0.0, sdd)
 
 
+def _checked_trapezoid(distance, v_max, a_max) -> _Phases:
+    """Trapezoid phases after checking the public arguments (names and units in messages)."""
+    return _trapezoid_phases(
+        _nonnegative("distance", distance, "m"),
+        _positive("v_max", v_max, "m/s"),
+        _positive("a_max", a_max, "m/s^2"),
+    )
+
+
+def _checked_scurve(distance, v_max, a_max, j_max) -> _Phases:
+    """S-curve phases after checking the public arguments (names and units in messages)."""
+    return _scurve_phases(
+        _nonnegative("distance", distance, "m"),
+        _positive("v_max", v_max, "m/s"),
+        _positive("a_max", a_max, "m/s^2"),
+        _positive("j_max", j_max, "m/s^3"),
+    )
+
+
 def trapezoid_profile(t, distance, v_max, a_max):
     """Trapezoidal velocity profile from rest to rest (the paper's reference).
 
@@ -298,12 +317,7 @@ def trapezoid_profile(t, distance, v_max, a_max):
     ([0.0, 0.25, 1.0], [0.0, 0.5, 0.0])
     """
     tt = _times(t)
-    ph = _trapezoid_phases(
-        _nonnegative("distance", distance, "m"),
-        _positive("v_max", v_max, "m/s"),
-        _positive("a_max", a_max, "m/s^2"),
-    )
-    return _eval_phases(ph, tt)
+    return _eval_phases(_checked_trapezoid(distance, v_max, a_max), tt)
 
 
 def trapezoid_duration(distance, v_max, a_max) -> float:
@@ -329,11 +343,7 @@ def trapezoid_duration(distance, v_max, a_max) -> float:
     >>> round(trapezoid_duration(1.0, 0.5, 0.5), 12)
     3.0
     """
-    return _trapezoid_phases(
-        _nonnegative("distance", distance, "m"),
-        _positive("v_max", v_max, "m/s"),
-        _positive("a_max", a_max, "m/s^2"),
-    ).duration
+    return _checked_trapezoid(distance, v_max, a_max).duration
 
 
 def scurve_profile(t, distance, v_max, a_max, j_max):
@@ -375,13 +385,7 @@ def scurve_profile(t, distance, v_max, a_max, j_max):
         A limit is not finite and positive, ``distance`` is negative, or ``t`` holds NaN.
     """
     tt = _times(t)
-    ph = _scurve_phases(
-        _nonnegative("distance", distance, "m"),
-        _positive("v_max", v_max, "m/s"),
-        _positive("a_max", a_max, "m/s^2"),
-        _positive("j_max", j_max, "m/s^3"),
-    )
-    return _eval_phases(ph, tt)
+    return _eval_phases(_checked_scurve(distance, v_max, a_max, j_max), tt)
 
 
 def scurve_duration(distance, v_max, a_max, j_max) -> float:
@@ -407,12 +411,7 @@ def scurve_duration(distance, v_max, a_max, j_max) -> float:
     >>> round(scurve_duration(1.0, 0.5, 0.5, 5.0), 12)  # 1/0.5 + 0.5/0.5 + 0.5/5
     3.1
     """
-    return _scurve_phases(
-        _nonnegative("distance", distance, "m"),
-        _positive("v_max", v_max, "m/s"),
-        _positive("a_max", a_max, "m/s^2"),
-        _positive("j_max", j_max, "m/s^3"),
-    ).duration
+    return _checked_scurve(distance, v_max, a_max, j_max).duration
 
 
 class _Profile:
