@@ -66,10 +66,6 @@ def _pose_args(x: str, y: str, theta: str, deg: bool) -> list[float]:
     return [_number(x, "X"), _number(y, "Y"), math.radians(th) if deg else th]
 
 
-def _fmt_list(values, unit: str, digits: int = 6) -> str:
-    return ", ".join(f"{v:.{digits}g}" for v in values) + f" {unit}"
-
-
 @app.command(context_settings=NUMERIC)
 def ik(
     x: Annotated[str, typer.Argument(help="Platform x, m.")],
