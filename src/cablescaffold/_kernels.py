@@ -35,7 +35,7 @@ def cable_geometry(anchors, attachments, i, x, y, c, s):
     return ox, oy, li, dx / li, dy / li
 
 
-@njit(cache=True, error_model="numpy")
+@njit(error_model="numpy", inline="always")
 def structure_matrix_pose(anchors, attachments, x, y, th, W, L):
     """Fill ``W`` (3, n) and lengths ``L`` (n,) for one pose (x, y, th) in (m, m, rad)."""
     c = math.cos(th)
@@ -60,7 +60,7 @@ def _det3(W, i, j, k):
     )
 
 
-@njit(cache=True, error_model="numpy")
+@njit(error_model="numpy", inline="always")
 def tensions4_pose(W, w, lo, hi, method, prev, t, h):
     """Tension distribution of a 4-cable platform at one pose.
 
@@ -216,23 +216,24 @@ def tensions4_pose(W, w, lo, hi, method, prev, t, h):
 @njit(cache=True, error_model="numpy")
 def tensions4_batch(poses, wrenches, anchors, attachments, lo, hi, method, prevs,
                     T, H, feasible, closure, reason, interval, margin):
-    """:func:`tensions4_pose` over poses (N, 3) with wrenches (N, 3) and prevs (N, 4);
-    fills the output arrays T, H (N, 4), feasible, closure (N,) bool, reason (N,) int,
-    interval (N, 2), margin (N,)."""
+    """:func:`tensions4_pose` over poses (N, 3) with wrenches (N, 3) and prevs (N, 4) (read
+    for method 2 only; any (1, 4) array otherwise); fills the output arrays T, H (N, 4),
+    feasible, closure (N,) bool, reason (N,) int, interval (N, 2), margin (N,)."""
     N = poses.shape[0]
     W = np.empty((3, 4))
     L = np.empty(4)
     t = np.empty(4)
     h = np.empty(4)
     wk = np.empty(3)
-    pk = np.empty(4)
+    pk = np.zeros(4)
     for k in range(N):
         structure_matrix_pose(anchors, attachments, poses[k, 0], poses[k, 1], poses[k, 2],
                               W, L)
         for i in range(3):  # rows copied, not viewed: no reference counting per pose
             wk[i] = wrenches[k, i]
-        for i in range(4):
-            pk[i] = prevs[k, i]
+        if method == 2:
+            for i in range(4):
+                pk[i] = prevs[k, i]
         f, c, r, a, b, m = tensions4_pose(W, wk, lo, hi, method, pk, t, h)
         for i in range(4):
             T[k, i] = t[i]

@@ -64,7 +64,9 @@ class PlantParams:
     ----------
     arrays : tuple of ndarray
         ``(anchors (n,2), attachments (n,2), EA, cA, r, J, c, tau0, N, R, L, Kt, Ke, l0_zero,
-        w_stick)`` per cable, SI.
+        w_stick, J_inv, L_inv, J_stick)`` per cable, SI; the last three are derived
+        (``1 / J``, ``1 / L``, ``J / STICK_TIME``) so that the right-hand side multiplies
+        instead of dividing.
     mass : float, kg
     inertia : float, kg*m^2
     gravity : float, m/s^2
@@ -117,8 +119,11 @@ def plant_params(rig: Rig, l0_zero, overrides: dict | None = None) -> PlantParam
         if k not in ("anchors", "attachments"):
             d[k] = np.ascontiguousarray(np.broadcast_to(np.asarray(d[k], float), (n,)))
     d["w_stick"] = d["tau0"] * STICK_TIME / d["J"]
+    d["J_inv"] = 1.0 / d["J"]
+    d["L_inv"] = 1.0 / d["L"]
+    d["J_stick"] = d["J"] / STICK_TIME
     order = ("anchors", "attachments", "EA", "cA", "r", "J", "c", "tau0", "N", "R", "L", "Kt",
-             "Ke", "l0_zero", "w_stick")
+             "Ke", "l0_zero", "w_stick", "J_inv", "L_inv", "J_stick")
     return PlantParams(arrays=tuple(d[k] for k in order), mass=float(rig.mass),
                        inertia=float(rig.inertia), gravity=GRAVITY, n=n)
 
@@ -130,8 +135,12 @@ def state_size(n: int) -> int:
 
 @njit(cache=True, error_model="numpy")
 def derivative(X, V, anchors, attachments, EA, cA, r, J, c, tau0, N, R, L, Kt, Ke, l0_zero,
-               w_stick, mass, inertia, gravity, dX, T):
-    """Right-hand side ``dX = f(X, V)``; also fills the cable tensions ``T`` (n,), N."""
+               w_stick, J_inv, L_inv, J_stick, mass, inertia, gravity, dX, T):
+    """Right-hand side ``dX = f(X, V)``; also fills the cable tensions ``T`` (n,), N.
+
+    Divisions by constants are multiplications by their precomputed reciprocals (``J_inv``,
+    ``L_inv``, ``J_stick``; :func:`plant_params`): the same equations, a few roundings apart,
+    and a quarter off the cost of a step."""
     n = anchors.shape[0]
     x, y, th, vx, vy, om = X[0], X[1], X[2], X[3], X[4], X[5]
     cs = math.cos(th)
@@ -164,34 +173,35 @@ def derivative(X, V, anchors, attachments, EA, cA, r, J, c, tau0, N, R, L, Kt, K
         if abs(qd) > w_stick[i]:
             tf = -tau0[i] if qd > 0 else tau0[i]
         else:
-            tf = -tau - J[i] * qd / STICK_TIME
+            tf = -tau - J_stick[i] * qd
             if tf > tau0[i]:
                 tf = tau0[i]
             elif tf < -tau0[i]:
                 tf = -tau0[i]
         dX[6 + i] = qd
-        dX[6 + n + i] = (tau + tf) / J[i]
-        dX[6 + 2 * n + i] = (V[i] - R[i] * cur - Ke[i] * N[i] * qd) / L[i]
+        dX[6 + n + i] = (tau + tf) * J_inv[i]
+        dX[6 + 2 * n + i] = (V[i] - R[i] * cur - Ke[i] * N[i] * qd) * L_inv[i]
     dX[0] = vx
     dX[1] = vy
     dX[2] = om
-    dX[3] = fx / mass
-    dX[4] = fy / mass
+    m_inv = 1.0 / mass
+    dX[3] = fx * m_inv
+    dX[4] = fy * m_inv
     dX[5] = mz / inertia
 
 
 @njit(cache=True, error_model="numpy")
 def rk4_step(X, V, h, anchors, attachments, EA, cA, r, J, c, tau0, N, R, L, Kt, Ke, l0_zero,
-             w_stick, mass, inertia, gravity, k1, k2, k3, k4, Xt, T):
+             w_stick, J_inv, L_inv, J_stick, mass, inertia, gravity, k1, k2, k3, k4, Xt, T):
     """Advance ``X`` in place by one classical Runge-Kutta step ``h`` (s) at voltages ``V``.
 
     ``k1..k4``, ``Xt`` (6 + 3n,) and ``T`` (n,) are work arrays; ``T`` ends up holding the
     tensions of the last stage, not of the new state (call :func:`derivative` for those).
     """
-    derivative(X, V, anchors, attachments, EA, cA, r, J, c, tau0, N, R, L, Kt, Ke, l0_zero,
-               w_stick, mass, inertia, gravity, k1, T)
-    rk4_finish(X, V, h, (anchors, attachments, EA, cA, r, J, c, tau0, N, R, L, Kt, Ke,
-                         l0_zero, w_stick, mass, inertia, gravity), k1, k2, k3, k4, Xt, T)
+    P = (anchors, attachments, EA, cA, r, J, c, tau0, N, R, L, Kt, Ke, l0_zero, w_stick, J_inv,
+         L_inv, J_stick, mass, inertia, gravity)
+    derivative(X, V, *P, k1, T)
+    rk4_finish(X, V, h, P, k1, k2, k3, k4, Xt, T)
 
 
 @njit(cache=True, error_model="numpy")
@@ -268,7 +278,7 @@ def energy(params: PlantParams, X) -> dict:
         ``kinetic_platform``, ``kinetic_winch``, ``gravity``, ``elastic``, ``magnetic``
         (``L i^2 / 2``) and ``total``, each of shape (...).
     """
-    (anchors, attachments, EA, cA, r, J, c, tau0, N, R, L, Kt, Ke, l0z, _) = params.arrays
+    (anchors, attachments, EA, cA, r, J, c, tau0, N, R, L, Kt, Ke, l0z) = params.arrays[:14]
     X = np.asarray(X, float)
     n = params.n
     x, y, th = X[..., 0], X[..., 1], X[..., 2]

@@ -190,7 +190,7 @@ def _tensions4(rig, pose, w, lo, hi, method, prev) -> TensionResult:
     P = np.ascontiguousarray(p.reshape(-1, 3))
     N = P.shape[0]
     Wr = np.ascontiguousarray(np.broadcast_to(w, (*batch, 3)).reshape(-1, 3))
-    Pr = (np.zeros((N, 4)) if prev is None
+    Pr = (np.zeros((1, 4)) if prev is None
           else np.ascontiguousarray(np.broadcast_to(prev, (*batch, 4)).reshape(-1, 4)))
     T = np.empty((N, 4))
     H = np.empty((N, 4))

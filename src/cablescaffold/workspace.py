@@ -13,7 +13,6 @@ from dataclasses import dataclass
 import numpy as np
 
 from .errors import InfeasibleMotionError, InputError
-from .kinematics import platform_corners
 from .rig import Rig
 from .statics import REASONS, tensions
 
@@ -21,6 +20,7 @@ __all__ = [
     "PoseEvaluation",
     "WorkspaceMap",
     "evaluate_poses",
+    "inside_frame",
     "workspace_map",
     "check_poses",
     "DEFAULT_RESOLUTION",
@@ -78,6 +78,35 @@ class PoseEvaluation:
         return _REASONS[int(np.asarray(self.reason).ravel()[index])]
 
 
+def inside_frame(rig: Rig, poses, tol: float = 1e-12) -> np.ndarray:
+    """Whether the whole platform (every corner) lies inside the frame at each pose.
+
+    The rotated rectangle reaches ``|cos| b/2 + |sin| a/2`` to either side of its centre in
+    x and ``|sin| b/2 + |cos| a/2`` in y (b, a: platform width, height), so its four corners
+    are inside exactly when that box is (as :func:`~cablescaffold.kinematics.platform_corners`
+    would show, with four times the work).
+
+    Parameters
+    ----------
+    rig : Rig
+    poses : ndarray, shape (..., 3), (m, m, rad)
+    tol : float, m
+        Slack allowed at the frame's edges.
+
+    Returns
+    -------
+    ndarray of bool, shape (...)
+    """
+    x, y, th = poses[..., 0], poses[..., 1], poses[..., 2]
+    c = np.abs(np.cos(th))
+    s = np.abs(np.sin(th))
+    hb, ha = rig.platform_width / 2, rig.platform_height / 2
+    ex = c * hb + s * ha
+    ey = s * hb + c * ha
+    return ((x - ex >= -tol) & (x + ex <= rig.frame_width + tol)
+            & (y - ey >= -tol) & (y + ey <= rig.frame_height + tol))
+
+
 def evaluate_poses(rig: Rig, poses, wrenches=None) -> PoseEvaluation:
     """Workspace evaluation along a list (or grid) of poses.
 
@@ -96,13 +125,7 @@ def evaluate_poses(rig: Rig, poses, wrenches=None) -> PoseEvaluation:
     p = np.asarray(poses, dtype=float)
     if p.ndim == 0 or p.shape[-1] != 3:
         raise InputError(f"poses: expected shape (..., 3), got {p.shape}", "poses")
-    corners = platform_corners(rig, p)
-    tol = 1e-12
-    inside = np.all(
-        (corners[..., 0] >= -tol) & (corners[..., 0] <= rig.frame_width + tol)
-        & (corners[..., 1] >= -tol) & (corners[..., 1] <= rig.frame_height + tol),
-        axis=-1,
-    )
+    inside = inside_frame(rig, p)
     res = tensions(rig, p, wrench=wrenches)
     feasible = inside & res.feasible
     reason = np.where(inside, res.reason, OUTSIDE_FRAME)
