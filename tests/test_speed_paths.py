@@ -84,6 +84,19 @@ def test_controller_update_is_controller_step(controller):
     np.testing.assert_array_equal(one.integ_i, two.integ_i)
 
 
+def test_one_compiled_loop_serves_every_controller():
+    """Every controller's plan hands the compiled loop tables of the same types, so one
+    compilation of the loop serves them all (a strided or read-only table would be another
+    signature, seconds of compilation)."""
+    sc = load_scenario("paper-test1").with_(duration=0.3)
+    sim.simulate(sc)
+    before = set(sim._run_4.signatures)
+    for c in control.CONTROLLERS:
+        sim.simulate(sc.with_(controller=c))
+        sim.simulate(load_scenario("paper-sim").with_(duration=0.3, controller=c))
+    assert set(sim._run_4.signatures) == before
+
+
 def test_pairwise_sum_and_row_stats_are_numpys():
     rng = np.random.default_rng(4)
     stack = np.empty((4, 64))

@@ -8,12 +8,14 @@ from typer.testing import CliRunner
 
 from cablescaffold.cli import app
 from cablescaffold.errors import InfeasibleMotionError, InputError
+from cablescaffold.kinematics import platform_corners
 from cablescaffold.rig import load_rig
 from cablescaffold.statics import REASONS, tensions
 from cablescaffold.workspace import (
     OUTSIDE_FRAME,
     check_poses,
     evaluate_poses,
+    inside_frame,
     workspace_map,
 )
 
@@ -168,3 +170,22 @@ def test_workspace_png_via_cli(tmp_path):
     assert out.is_file() and out.stat().st_size > 1000
     assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert "statically feasible" in result.output
+
+
+def test_inside_frame_is_every_corner_inside():
+    """The rotated platform's extent gives the same answer as its four corners, on poses
+    scattered over and past the frame at any angle (none within 1e-9 m of an edge, where the
+    two roundings could differ)."""
+    rng = np.random.default_rng(11)
+    poses = np.stack([rng.uniform(-0.1, B + 0.1, 20000), rng.uniform(-0.1, A + 0.1, 20000),
+                      rng.uniform(-np.pi, np.pi, 20000)], -1)
+    c = platform_corners(RIG, poses)
+    gap = np.min(np.abs(np.stack([c[..., 0], B - c[..., 0], c[..., 1], A - c[..., 1]])),
+                 axis=(0, 2))
+    poses = poses[gap > 1e-9]
+    c = c[gap > 1e-9]
+    by_corners = np.all((c[..., 0] >= 0) & (c[..., 0] <= B) & (c[..., 1] >= 0)
+                        & (c[..., 1] <= A), axis=-1)
+    got = inside_frame(RIG, poses)
+    np.testing.assert_array_equal(got, by_corners)
+    assert 0.2 < np.mean(got) < 0.9  # both answers well represented

@@ -124,7 +124,8 @@ def convert_gains(rig: Rig, kp: float, ki: float, units: str, rate: float):
 
 @dataclass(frozen=True)
 class Reference:
-    """What a controller follows, sampled at the control rate (time first).
+    """What a controller follows, sampled at the control rate (time first). A plan: its
+    tables are read, never written (tables that coincide may be one array).
 
     Attributes
     ----------
@@ -215,13 +216,16 @@ def plan(
     if not bool(start.feasible):
         start = distribute(rig, pose[0])
     T0 = np.nan_to_num(start.tensions)
-    zeros = np.zeros((K, n))
     mode = np.zeros((K, n), dtype=np.int64)
     if controller == "pi":
+        # no feed-forward: the zero tables are one array. The tables the compiled controller
+        # indexes are C-contiguous (k, i) in every plan, so that one compiled loop serves all
+        # controllers (a strided table would be another type, another compilation)
+        zeros = np.zeros((K, n))
         return Reference(t=t, pose=pose, velocity=vel, acceleration=acc, lengths=lengths,
-                         length_rates=rates, encoder_lengths=lengths.copy(), tensions=zeros,
-                         voltage_ff=zeros.copy(), current_ff=zeros.copy(), mode=mode,
-                         initial_tensions=T0)
+                         length_rates=rates, encoder_lengths=np.ascontiguousarray(lengths),
+                         tensions=zeros,
+                         voltage_ff=zeros, current_ff=zeros, mode=mode, initial_tensions=T0)
     # inertial + gravity wrench: W t = M a - w_g  <=>  W t + (w_g - M a) = 0
     inertial = np.stack([-rig.mass * acc[:, 0], -rig.mass * acc[:, 1] - rig.mass * GRAVITY,
                          -rig.inertia * acc[:, 2]], -1)
@@ -296,11 +300,12 @@ def controller_step(k, counts, currents, l_init, cpm, cpr, enc_ref, v_ff, i_ff, 
                        duty))
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", inline="always")
 def controller_update(k, counts, currents, C):
     """:func:`controller_step` with its arguments after ``currents`` as one tuple ``C``
-    (:meth:`CordController.kernel_args`): the form compiled loops call (one argument instead
-    of twenty keeps the call cheap). Fills ``C[-1]`` (the duties)."""
+    (:meth:`CordController.kernel_args`): the form compiled loops call. Fills ``C[-1]`` (the
+    duties). Inlined into its compiled callers (the closed loop): a call would pass the
+    twenty-three arrays of ``C`` on the stack each period (a third of the controller's cost)."""
     (l_init, cpm, cpr, enc_ref, v_ff, i_ff, qd_ref, mode, kp, ki, kpi, kii, kdi, dt, vmax, levels,
      R, Ke_out, integ, integ_i, prev_counts, prev_mode, duty) = C
     n = counts.shape[0]

@@ -494,6 +494,10 @@ class _Theta:
         self.slopes = np.divide(dv, dk, out=np.zeros_like(dv), where=dk > 0)
 
     def eval(self, s: np.ndarray):
+        """theta, d theta / ds, d2 theta / ds2 at ``s`` (1-D); for one segment without blends
+        the last two may be scalars (they broadcast where they are stored)."""
+        if self.slopes.size == 1:  # one segment: no search, no blends; the same numbers
+            return self.values[0] + self.slopes[0] * (s - self.knots[0]), self.slopes[0], 0.0
         i = np.clip(np.searchsorted(self.knots, s, side="right") - 1, 0, self.slopes.size - 1)
         th = self.values[i] + self.slopes[i] * (s - self.knots[i])
         d = self.slopes[i].copy()
@@ -520,6 +524,9 @@ class _Path:
         lengths = [p.length for p in pieces]
         self.starts = np.concatenate([[0.0], np.cumsum(lengths)[:-1]])
         self.length = float(np.sum(lengths))
+        # q''(s) = 0 everywhere: one line, theta linear in s
+        self.straight = (len(pieces) == 1 and isinstance(pieces[0], _Line)
+                         and theta.slopes.size == 1)
 
     def eval(self, s: np.ndarray):
         """q, q', q'' at path parameters ``s`` (1-D), each (N, 3)."""
@@ -727,7 +734,10 @@ class PathTrajectory(Trajectory):
         sd2 = sd**2
         for j in range(q.shape[1]):
             np.multiply(dq[:, j], sd, out=vel[:, j])
-            np.add(ddq[:, j] * sd2, dq[:, j] * sdd, out=acc[:, j])
+            if self._path.straight:  # ddq = 0 (a line at constant rate of rotation)
+                np.multiply(dq[:, j], sdd, out=acc[:, j])
+            else:
+                np.add(ddq[:, j] * sd2, dq[:, j] * sdd, out=acc[:, j])
         return q, vel, acc
 
     def progress(self, t) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
