@@ -3,7 +3,8 @@
 Compiled batch kinematics against the numpy array functions, the split Runge-Kutta step and
 the tuple-argument controller against their public forms, the metrics' compiled reductions
 against numpy's, the moving mean against a convolution. Exact equality where the operations
-are the same (no tolerance), a rounding-level tolerance where the algorithm differs.
+are the same (no tolerance), a rounding-level tolerance where the algorithm differs (the
+order of a sum).
 """
 
 from __future__ import annotations
@@ -97,21 +98,22 @@ def test_one_compiled_loop_serves_every_controller():
     assert set(sim._run_4.signatures) == before
 
 
-def test_pairwise_sum_and_row_stats_are_numpys():
+# The compiled reductions sum in order, numpy pairwise: the two agree to a few roundings of
+# the sum (T * 2**-53 relative at worst; 1e-12 covers T up to 4.5e4 with room).
+RTOL_SUM = 1e-12
+
+
+def test_row_stats_are_numpys():
     rng = np.random.default_rng(4)
-    stack = np.empty((4, 64))
-    for n in [*range(1, 300), 1000, 11801, 100_003]:
-        x = rng.normal(0.0, 3.0, n)
-        assert 0.0 + sim._pairwise_sum(x, 0, n, stack) == np.sum(x)
     a = rng.normal(0.0, 1e-3, (5, 11801))
     b = rng.normal(0.0, 1e-3, (5, 11801))
     rms, amax, last = sim._stats(a, b)
     e = a - b
-    np.testing.assert_array_equal(rms, np.sqrt(np.mean(e**2, axis=1)))
+    np.testing.assert_allclose(rms, np.sqrt(np.mean(e**2, axis=1)), rtol=RTOL_SUM)
     np.testing.assert_array_equal(amax, np.max(np.abs(e), axis=1))
     np.testing.assert_array_equal(last, e[:, -1])
     rms, amax, _ = sim._stats(a)
-    np.testing.assert_array_equal(rms, np.sqrt(np.mean(a**2, axis=1)))
+    np.testing.assert_allclose(rms, np.sqrt(np.mean(a**2, axis=1)), rtol=RTOL_SUM)
     a[2, 7] = np.nan
     assert np.isnan(sim._stats(a)[1][2])
 
@@ -133,15 +135,17 @@ def test_metrics_are_the_plain_numpy_figures():
     m = res.metrics
     e_l = res.lengths - res.lengths_ref
     e_p = res.pose - res.pose_ref
+    close = pytest.approx
     for i in range(res.n):
-        assert m["rms_error"][f"l{i + 1}"] == float(np.sqrt(np.mean(e_l[:, i] ** 2)))
+        assert m["rms_error"][f"l{i + 1}"] == close(np.sqrt(np.mean(e_l[:, i] ** 2)),
+                                                    rel=RTOL_SUM)
         assert m["max_error"][f"l{i + 1}"] == float(np.max(np.abs(e_l[:, i])))
-        assert m["current"]["rms"][f"i{i + 1}"] == float(
-            np.sqrt(np.mean(res.current[:, i] ** 2)))
+        assert m["current"]["rms"][f"i{i + 1}"] == close(
+            np.sqrt(np.mean(res.current[:, i] ** 2)), rel=RTOL_SUM)
         assert m["tension"]["min"][f"t{i + 1}"] == float(np.min(res.tensions[:, i]))
     for j, k in enumerate(("x", "y", "theta")):
-        assert m["rms_error"][k] == float(np.sqrt(np.mean(e_p[:, j] ** 2)))
+        assert m["rms_error"][k] == close(np.sqrt(np.mean(e_p[:, j] ** 2)), rel=RTOL_SUM)
         assert m["final_error"][k] == float(e_p[-1, j])
     ptot = np.sum(res.power_mech, -1)
-    assert m["power"]["rms_mech_total"] == float(np.sqrt(np.mean(ptot**2)))
+    assert m["power"]["rms_mech_total"] == close(np.sqrt(np.mean(ptot**2)), rel=RTOL_SUM)
     assert m["power"]["energy_elec"] == float(np.sum(np.sum(res.power_elec, -1)) * 0.001)

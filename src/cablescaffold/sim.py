@@ -443,104 +443,28 @@ def _moving_mean(x: np.ndarray, w: int) -> np.ndarray:
     return out.T
 
 
-# explicit signatures: one compilation each (constant arguments would otherwise give one
-# specialisation per value)
-@njit("float64(float64[::1], int64, int64)", cache=True, error_model="numpy")
-def _block_sum(a, lo, n):
-    """``a[lo:lo + n]`` summed as numpy sums a block of up to 128 values: eight interleaved
-    partial sums, combined pairwise, then the rest in order."""
-    if n < 8:
-        res = -0.0
-        for i in range(lo, lo + n):
-            res += a[i]
-        return res
-    r0, r1, r2, r3 = a[lo], a[lo + 1], a[lo + 2], a[lo + 3]
-    r4, r5, r6, r7 = a[lo + 4], a[lo + 5], a[lo + 6], a[lo + 7]
-    i = lo + 8
-    stop = lo + n - n % 8
-    while i < stop:
-        r0 += a[i]
-        r1 += a[i + 1]
-        r2 += a[i + 2]
-        r3 += a[i + 3]
-        r4 += a[i + 4]
-        r5 += a[i + 5]
-        r6 += a[i + 6]
-        r7 += a[i + 7]
-        i += 8
-    res = ((r0 + r1) + (r2 + r3)) + ((r4 + r5) + (r6 + r7))
-    while i < lo + n:
-        res += a[i]
-        i += 1
-    return res
-
-
-@njit("float64(float64[::1], int64, int64, float64[:, ::1])", cache=True,
-      error_model="numpy")
-def _pairwise_sum(a, lo, n, stack):
-    """Sum of ``a[lo:lo + n]`` in numpy's order (its pairwise summation: ``sum(lo, n) =
-    sum(lo, h) + sum(lo + h, n - h)`` with ``h = n // 2`` rounded down to a multiple of 8,
-    down to blocks of 128), so the figures below are what ``np.sum``/``np.mean`` give, bit for
-    bit. The recursion runs on an explicit stack, ``stack`` (4, 64) scratch (a recursive
-    compiled function does not load reliably from numba's cache)."""
-    if n <= 128:
-        return _block_sum(a, lo, n)
-    # stack rows: node start, node length, sum of its left half, 1.0 once that is known
-    sp = 0
-    cur_lo = lo
-    cur_n = n
-    while True:
-        while cur_n > 128:  # down to the leftmost block of the current node
-            h = cur_n // 2
-            h -= h % 8
-            stack[0, sp] = cur_lo
-            stack[1, sp] = cur_n
-            stack[3, sp] = 0.0
-            sp += 1
-            cur_n = h
-        v = _block_sum(a, cur_lo, cur_n)
-        while True:  # up: add finished halves, or go on with a pending right half
-            if sp == 0:
-                return v
-            p = sp - 1
-            if stack[3, p] == 0.0:
-                stack[2, p] = v
-                stack[3, p] = 1.0
-                node_lo = int(stack[0, p])
-                node_n = int(stack[1, p])
-                h = node_n // 2
-                h -= h % 8
-                cur_lo = node_lo + h
-                cur_n = node_n - h
-                break
-            v = stack[2, p] + v
-            sp -= 1
-
-
 @njit(cache=True, error_model="numpy")
-def _row_stats(a, b, diff, rms, amax, last, buf, stack):
+def _row_stats(a, b, diff, rms, amax, last):
     """Per row of ``e = a - b`` (or ``e = a`` when not ``diff``), rows (k, T): RMS
     ``sqrt(mean(e**2))``, ``max(|e|)`` (NaN if any is) and the last value, into the (k,)
-    arrays ``rms``, ``amax``, ``last``; ``buf`` (T,) and ``stack`` (4, 64) are scratch. One
-    pass, no temporaries."""
+    arrays ``rms``, ``amax``, ``last``. One pass, no temporaries; the sum of squares is
+    accumulated in order (relative error below T * 2**-53, 1e-12 for a 10 s run at 1 kHz)."""
     k, T = a.shape
     for r in range(k):
         m = 0.0
+        acc = 0.0
         nan = False
         for j in range(T):
             e = a[r, j] - b[r, j] if diff else a[r, j]
-            buf[j] = e * e
+            acc += e * e
             v = abs(e)
             if v > m:
                 m = v
             elif v != v:
                 nan = True
-        rms[r] = math.sqrt((0.0 + _pairwise_sum(buf, 0, T, stack)) / T)
+        rms[r] = math.sqrt(acc / T)
         amax[r] = np.nan if nan else m
-        if diff:
-            last[r] = a[r, T - 1] - b[r, T - 1]
-        else:
-            last[r] = a[r, T - 1]
+        last[r] = a[r, T - 1] - b[r, T - 1] if diff else a[r, T - 1]
 
 
 def _rows(x) -> np.ndarray:
@@ -550,12 +474,10 @@ def _rows(x) -> np.ndarray:
     return np.require(np.asarray(x, float).T, float, ["C", "W"])
 
 
-def _stats(a, b=None, buf=None):
+def _stats(a, b=None):
     """RMS, max |.|, last value per row of ``a - b`` (or ``a``), rows (k, T): see _row_stats."""
-    k, T = a.shape
-    out = np.empty((3, k))
-    _row_stats(a, a if b is None else b, b is not None, out[0], out[1], out[2],
-               np.empty(T) if buf is None else buf, np.empty((4, 64)))
+    out = np.empty((3, a.shape[0]))
+    _row_stats(a, a if b is None else b, b is not None, out[0], out[1], out[2])
     return out
 
 
@@ -571,12 +493,10 @@ def compute_metrics(res: SimulationResult) -> dict:
         mean), ``slack`` (per cable: ``events``, ``time``), ``final_error``, ``status``,
         ``duration``, ``steps``.
     """
-    # Each signal as one contiguous row (k, T); the compiled reductions give numpy's numbers
-    # (same summation order) without its temporaries.
+    # Each signal as one contiguous row (k, T), reduced in one compiled pass per group.
     n = res.n
-    buf = np.empty(res.t.size)
-    rms_l, max_l, last_l = _stats(_rows(res.lengths), _rows(res.lengths_ref), buf)
-    rms_p, max_p, last_p = _stats(_rows(res.pose), _rows(res.pose_ref), buf)
+    rms_l, max_l, last_l = _stats(_rows(res.lengths), _rows(res.lengths_ref))
+    rms_p, max_p, last_p = _stats(_rows(res.pose), _rows(res.pose_ref))
     rms = {f"l{i + 1}": float(rms_l[i]) for i in range(n)}
     mx = {f"l{i + 1}": float(max_l[i]) for i in range(n)}
     for j, k in enumerate(("x", "y", "theta")):
@@ -592,14 +512,14 @@ def compute_metrics(res: SimulationResult) -> dict:
     for i in range(1, n):  # summed over the cables in order, as np.sum(..., -1)
         ptot += pm[i]
         etot += pe[i]
-    rms_tot, peak_tot, _ = _stats(tot, None, buf)
+    rms_tot, peak_tot, _ = _stats(tot)
     cur = _rows(res.current)
     w = max(1, int(round(FLUCTUATION_WINDOW / dt)))
-    cur_rms, cur_peak, _ = _stats(cur, None, buf)
+    cur_rms, cur_peak, _ = _stats(cur)
     if w > 1:
         mean = np.empty_like(cur)
         _moving_mean_rows(cur, w, mean)
-        fl_rms = _stats(cur, mean, buf)[0]
+        fl_rms = _stats(cur, mean)[0]
     else:
         fl_rms = np.zeros(n)
     ten = _rows(res.tensions)
