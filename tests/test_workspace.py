@@ -189,3 +189,20 @@ def test_inside_frame_is_every_corner_inside():
     got = inside_frame(RIG, poses)
     np.testing.assert_array_equal(got, by_corners)
     assert 0.2 < np.mean(got) < 0.9  # both answers well represented
+
+
+def test_evaluation_without_details_is_the_same_verdict():
+    """The motion check's lean path (no tensions kept) gives the full evaluation's verdict,
+    margin and reasons pose for pose: feasible, infeasible, outside the frame, under gravity
+    and under random wrenches (exactly: the same kernel)."""
+    rng = np.random.default_rng(12)
+    poses = np.stack([rng.uniform(-0.05, B + 0.05, 5000), rng.uniform(-0.05, A + 0.05, 5000),
+                      rng.uniform(-1.0, 1.0, 5000)], -1)
+    for w in (None, RIG.weight + rng.normal(0.0, 0.5, (5000, 3))):
+        full = evaluate_poses(RIG, poses, w)
+        lean = evaluate_poses(RIG, poses, w, details=False)
+        assert lean.tensions is None and lean.slack is None
+        for field in ("inside", "feasible", "wrench_closure", "margin", "reason"):
+            np.testing.assert_array_equal(getattr(lean, field), getattr(full, field))
+        assert 0.1 < np.mean(full.feasible) < 0.9
+        assert len(set(full.reason.tolist())) >= 3

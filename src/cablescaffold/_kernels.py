@@ -218,8 +218,12 @@ def tensions4_batch(poses, wrenches, anchors, attachments, lo, hi, method, prevs
                     T, H, feasible, closure, reason, interval, margin):
     """:func:`tensions4_pose` over poses (N, 3) with wrenches (N, 3) and prevs (N, 4) (read
     for method 2 only; any (1, 4) array otherwise); fills the output arrays T, H (N, 4),
-    feasible, closure (N,) bool, reason (N,) int, interval (N, 2), margin (N,)."""
+    feasible, closure (N,) bool, reason (N,) int, interval (N, 2), margin (N,).
+
+    T, H and interval may instead be (1, 4), (1, 4), (1, 2) placeholders, left unwritten,
+    when only feasibility, closure and margin are wanted (a motion check)."""
     N = poses.shape[0]
+    full = T.shape[0] == N
     W = np.empty((3, 4))
     L = np.empty(4)
     t = np.empty(4)
@@ -235,15 +239,16 @@ def tensions4_batch(poses, wrenches, anchors, attachments, lo, hi, method, prevs
             for i in range(4):
                 pk[i] = prevs[k, i]
         f, c, r, a, b, m = tensions4_pose(W, wk, lo, hi, method, pk, t, h)
-        for i in range(4):
-            T[k, i] = t[i]
-            H[k, i] = h[i]
         feasible[k] = f
         closure[k] = c
         reason[k] = r
-        interval[k, 0] = a
-        interval[k, 1] = b
         margin[k] = m
+        if full:
+            for i in range(4):
+                T[k, i] = t[i]
+                H[k, i] = h[i]
+            interval[k, 0] = a
+            interval[k, 1] = b
 
 
 @njit(cache=True, error_model="numpy")

@@ -262,7 +262,7 @@ def check_motion(scenario: Scenario, reference) -> dict:
     np.multiply(-rig.mass, acc[:, 0], out=w[:, 0])
     np.subtract(-rig.mass * acc[:, 1], rig.mass * GRAVITY, out=w[:, 1])
     np.multiply(-rig.inertia, acc[:, 2], out=w[:, 2])
-    ev = evaluate_poses(rig, reference.pose, w)
+    ev = evaluate_poses(rig, reference.pose, w, details=False)
     k = ev.first_failure
     out: dict = {"ok": k is None,
                  "wrench_closure_all_along": bool(np.all(ev.wrench_closure)),

@@ -181,15 +181,54 @@ def tensions(
     return _tensions_qp(W, w, lo, hi, method, prev)
 
 
+def _flat4(pose, w):
+    """Poses and wrenches as the contiguous (N, 3) tables the n = 4 kernel reads."""
+    p = np.asarray(pose, float)
+    batch = p.shape[:-1]
+    P = np.ascontiguousarray(p.reshape(-1, 3))
+    Wr = np.ascontiguousarray(np.broadcast_to(w, (*batch, 3)).reshape(-1, 3))
+    return batch, P, Wr
+
+
+def feasibility4(rig: Rig, pose, wrench) -> tuple[np.ndarray, ...]:
+    """What a motion check needs of the n = 4 distribution, without the tensions themselves.
+
+    Parameters
+    ----------
+    rig : Rig
+        A rig with four cables.
+    pose : ndarray, shape (..., 3), (m, m, rad)
+    wrench : ndarray, shape (..., 3), (N, N, N*m)
+
+    Returns
+    -------
+    feasible, wrench_closure : ndarray of bool, shape (...)
+    reason : ndarray of int, shape (...)
+    margin : ndarray, shape (...), N
+        As the fields of :func:`tensions` (the same kernel, minimum-tension method).
+    """
+    from ._kernels import tensions4_batch
+
+    lo, hi = _bounds(rig, None, None)
+    batch, P, Wr = _flat4(pose, w=np.asarray(wrench, float))
+    N = P.shape[0]
+    feasible = np.empty(N, bool)
+    closure = np.empty(N, bool)
+    reason = np.empty(N, np.int64)
+    margin = np.empty(N)
+    skip = np.empty((1, 4))
+    tensions4_batch(P, Wr, rig.anchors, rig.attachments, lo, hi, 0, skip, skip, skip,
+                    feasible, closure, reason, np.empty((1, 2)), margin)
+    return (feasible.reshape(batch), closure.reshape(batch), reason.reshape(batch),
+            margin.reshape(batch))
+
+
 def _tensions4(rig, pose, w, lo, hi, method, prev) -> TensionResult:
     """Exact null-space solution for n = 4 (compiled per-pose kernel, any batch shape)."""
     from ._kernels import METHOD_CODES, tensions4_batch
 
-    p = np.asarray(pose, float)
-    batch = p.shape[:-1]
-    P = np.ascontiguousarray(p.reshape(-1, 3))
+    batch, P, Wr = _flat4(pose, w)
     N = P.shape[0]
-    Wr = np.ascontiguousarray(np.broadcast_to(w, (*batch, 3)).reshape(-1, 3))
     Pr = (np.zeros((1, 4)) if prev is None
           else np.ascontiguousarray(np.broadcast_to(prev, (*batch, 4)).reshape(-1, 4)))
     T = np.empty((N, 4))

@@ -14,7 +14,7 @@ import numpy as np
 
 from .errors import InfeasibleMotionError, InputError
 from .rig import Rig
-from .statics import REASONS, tensions
+from .statics import REASONS, feasibility4, gravity_wrench, tensions
 
 __all__ = [
     "PoseEvaluation",
@@ -45,10 +45,10 @@ class PoseEvaluation:
     wrench_closure : ndarray of bool, shape (...)
     margin : ndarray, shape (...), N
         Tension margin (negative: by how much the bounds are missed).
-    tensions : ndarray, shape (..., n), N
-        Minimum-tension solution.
-    slack : ndarray of bool, shape (..., n)
-        Cables at their lower bound in that solution.
+    tensions : ndarray, shape (..., n), N, or None
+        Minimum-tension solution (None when evaluated without details).
+    slack : ndarray of bool, shape (..., n), or None
+        Cables at their lower bound in that solution (None without details).
     reason : ndarray of int, shape (...)
         0 when feasible; see :meth:`why`.
     """
@@ -107,7 +107,7 @@ def inside_frame(rig: Rig, poses, tol: float = 1e-12) -> np.ndarray:
             & (y - ey >= -tol) & (y + ey <= rig.frame_height + tol))
 
 
-def evaluate_poses(rig: Rig, poses, wrenches=None) -> PoseEvaluation:
+def evaluate_poses(rig: Rig, poses, wrenches=None, details: bool = True) -> PoseEvaluation:
     """Workspace evaluation along a list (or grid) of poses.
 
     Parameters
@@ -117,6 +117,9 @@ def evaluate_poses(rig: Rig, poses, wrenches=None) -> PoseEvaluation:
     wrenches : array_like, shape (3,) or (..., 3), (N, N, N*m), optional
         External wrench at each pose (default gravity). For a moving platform pass gravity
         minus the inertial wrench, ``w = w_g - (m a_x, m a_y, I_p alpha)``.
+    details : bool
+        Also return the tensions and slack cables (``False``: those fields are None, and a
+        four-cable rig skips computing them; a motion check needs only feasibility).
 
     Returns
     -------
@@ -126,12 +129,19 @@ def evaluate_poses(rig: Rig, poses, wrenches=None) -> PoseEvaluation:
     if p.ndim == 0 or p.shape[-1] != 3:
         raise InputError(f"poses: expected shape (..., 3), got {p.shape}", "poses")
     inside = inside_frame(rig, p)
-    res = tensions(rig, p, wrench=wrenches)
-    feasible = inside & res.feasible
-    reason = np.where(inside, res.reason, OUTSIDE_FRAME)
+    if details or rig.n != 4:
+        res = tensions(rig, p, wrench=wrenches)
+        feas, closure, reason, margin = res.feasible, res.wrench_closure, res.reason, res.margin
+        T, slack = (res.tensions, res.slack) if details else (None, None)
+    else:
+        w = gravity_wrench(rig) if wrenches is None else np.asarray(wrenches, float)
+        if w.shape[-1:] != (3,):
+            raise InputError(f"wrenches: expected shape (..., 3), got {w.shape}", "wrenches")
+        feas, closure, reason, margin = feasibility4(rig, p, np.broadcast_to(w, p.shape))
+        T = slack = None
     return PoseEvaluation(
-        poses=p, inside=inside, feasible=feasible, wrench_closure=inside & res.wrench_closure,
-        margin=res.margin, tensions=res.tensions, slack=res.slack, reason=reason,
+        poses=p, inside=inside, feasible=inside & feas, wrench_closure=inside & closure,
+        margin=margin, tensions=T, slack=slack, reason=np.where(inside, reason, OUTSIDE_FRAME),
     )
 
 
