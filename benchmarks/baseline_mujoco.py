@@ -17,46 +17,12 @@ from __future__ import annotations
 
 import mujoco
 import numpy as np
+from baseline_scipy import PI, rms_errors
 
-from cablescaffold.control import convert_gains, plan
+from cablescaffold.control import plan
 from cablescaffold.dynamics import STICK_TIME, initial_state
-from cablescaffold.kinematics import cable_lengths
-from cablescaffold.rig import GRAVITY
+from cablescaffold.mjcf import mjcf
 from cablescaffold.scenario import load_scenario
-
-
-def mjcf(rig, l0, step: float) -> str:
-    k = rig.stiffness / l0
-    izz = float(rig.inertia)
-    world = "".join(f'<site name="anchor{i}" pos="{float(x)!r} {float(y)!r} 0"/>'
-                    for i, (x, y) in enumerate(rig.anchors))
-    body = "".join(f'<site name="corner{i}" pos="{float(x)!r} {float(y)!r} 0"/>'
-                   for i, (x, y) in enumerate(rig.attachments))
-    tendons = "".join(
-        f'<spatial name="cord{i}" stiffness="{float(k[i])!r}" '
-        f'springlength="0 {float(l0[i])!r}" damping="0">'
-        f'<site site="anchor{i}"/><site site="corner{i}"/></spatial>'
-        for i in range(rig.n))
-    motors = "".join(f'<motor tendon="cord{i}" gear="1" ctrllimited="false"/>'
-                     for i in range(rig.n))
-    return f"""
-<mujoco model="cable-scaffold">
-  <option timestep="{step!r}" integrator="RK4" gravity="0 {-GRAVITY!r} 0">
-    <flag contact="disable"/>
-  </option>
-  <worldbody>
-    {world}
-    <body name="platform">
-      <joint name="x" type="slide" axis="1 0 0"/>
-      <joint name="y" type="slide" axis="0 1 0"/>
-      <joint name="theta" type="hinge" axis="0 0 1"/>
-      <inertial pos="0 0 0" mass="{float(rig.mass)!r}" diaginertia="{izz!r} {izz!r} {izz!r}"/>
-      {body}
-    </body>
-  </worldbody>
-  <tendon>{tendons}</tendon>
-  <actuator>{motors}</actuator>
-</mujoco>"""
 
 
 class Winches:
@@ -100,36 +66,20 @@ def run(name: str = "paper-sim") -> dict:
     n = rig.n
     dt = 1.0 / sc.rate
     sub = max(1, round(dt / sc.step))
-    model = mujoco.MjModel.from_xml_string(mjcf(rig, l0z, dt / sub))
+    model = mujoco.MjModel.from_xml_string(mjcf(rig, l0z, dt / sub, motors=True))
     data = mujoco.MjData(model)
     data.qpos[:] = X0[:3]
     mujoco.mj_forward(model, data)
     winches = Winches(rig, X0[6:6 + n], X0[6 + n:6 + 2 * n], X0[6 + 2 * n:])
     EA, cA, r = rig.stiffness, rig.damping, rig.pulley_radius
-    kp, ki = convert_gains(rig, sc.kp, sc.ki, sc.gain_units, sc.rate)
-    vmax = rig.max_voltage
-    levels = rig.pwm_resolution if sc.pwm else 0
-    cpr, cpm = rig.counts_per_radian, rig.counts_per_meter
-    l_init, enc_ref = ref.lengths[0], ref.encoder_lengths
-    integ = np.zeros(n)
+    ctrl = PI(rig, sc, ref)
     K = ref.t.size - 1
     pose = np.empty((K + 1, 3))
     for k in range(K + 1):
         pose[k] = data.qpos
         if k == K:
             break
-        # sensors and the PI controller
-        counts = winches.q * cpr
-        if sc.encoder == "quantized":
-            counts = np.floor(counts)
-        e = l_init - counts / cpm - enc_ref[k]
-        u_try = kp * e + ki * (integ + e * dt)
-        grow = ~(((u_try > vmax) & (e > 0)) | ((u_try < -vmax) & (e < 0)))
-        integ = np.where(grow, integ + e * dt, integ)
-        duty = np.clip((kp * e + ki * integ) / vmax, -1.0, 1.0)
-        if levels:
-            duty = np.round(duty * levels) / levels
-        V = duty * vmax
+        V = ctrl.update(k, winches.q)
         # cords at the period start: unstretched length from the winch, tension for the winch
         l0 = l0z - r * winches.q
         length, speed = data.ten_length, data.ten_velocity
@@ -145,12 +95,7 @@ def run(name: str = "paper-sim") -> dict:
         mujoco.mj_step(model, data, nstep=sub)
         mujoco.mj_fwdPosition(model, data)  # tendon lengths and speeds at the new state
         mujoco.mj_fwdVelocity(model, data)
-    e_l = cable_lengths(rig, pose) - ref.lengths
-    e_p = pose - ref.pose
-    rms = {f"l{i + 1}": float(np.sqrt(np.mean(e_l[:, i] ** 2))) for i in range(n)}
-    for j, key in enumerate(("x", "y", "theta")):
-        rms[key] = float(np.sqrt(np.mean(e_p[:, j] ** 2)))
-    return {"rms_error": rms, "periods": K, "pose": pose}
+    return {"rms_error": rms_errors(rig, ref, pose), "periods": K, "pose": pose}
 
 
 if __name__ == "__main__":

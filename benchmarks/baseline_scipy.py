@@ -125,12 +125,18 @@ def run(name: str = "paper-sim") -> dict:
         evaluations += sol.nfev
         X = sol.y[:, -1]
     pose = log[:, :3]
+    return {"rms_error": rms_errors(rig, ref, pose), "evaluations": evaluations, "periods": K,
+            "pose": pose}
+
+
+def rms_errors(rig, ref, pose) -> dict:
+    """RMS tracking errors of a logged pose series (K, 3) against the plan, SI."""
     e_l = cable_lengths(rig, pose) - ref.lengths
     e_p = pose - ref.pose
-    rms = {f"l{i + 1}": float(np.sqrt(np.mean(e_l[:, i] ** 2))) for i in range(n)}
+    rms = {f"l{i + 1}": float(np.sqrt(np.mean(e_l[:, i] ** 2))) for i in range(rig.n)}
     for j, key in enumerate(("x", "y", "theta")):
         rms[key] = float(np.sqrt(np.mean(e_p[:, j] ** 2)))
-    return {"rms_error": rms, "evaluations": evaluations, "periods": K, "pose": pose}
+    return rms
 
 
 if __name__ == "__main__":

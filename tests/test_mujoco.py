@@ -1,10 +1,11 @@
 """The passive platform-and-cables dynamics against an independent engine, MuJoCo.
 
-MuJoCo model: a planar body (slide x, slide y, hinge z; gravity (0, -9.81, 0), so y is up as
-in our frame), mass and I_zz of the paper platform, four spatial tendons from the frame
-anchors to the platform corners with stiffness EA / l0 and ``springlength="0 l0"`` (MuJoCo's
-dead band: force k (L - l0) for L > l0, none below: a tension-only cord). Tendon damping is
-zero because MuJoCo's would act on slack tendons too, ours does not: so our c_A = 0. Our
+MuJoCo model (:func:`cablescaffold.mjcf.mjcf`): a planar body (slide x, slide y, hinge z;
+gravity (0, -9.81, 0), so y is up as in our frame), mass and I_zz of the paper platform, four
+spatial tendons from the frame anchors to the platform corners with stiffness EA / l0 and
+``springlength="0 l0"`` (MuJoCo's dead band: force k (L - l0) for L > l0, none below: a
+tension-only cord). Tendon damping is zero because MuJoCo's would act on slack tendons too,
+ours does not: so our c_A = 0. Our
 winches are locked (J = 1e9, tau0 = 0) so l0 stays the unstretched length of our model.
 Both integrate with RK4 at 0.1 ms.
 """
@@ -16,7 +17,8 @@ import pytest
 
 from cablescaffold import dynamics as dy
 from cablescaffold import kinematics as kin
-from cablescaffold.rig import GRAVITY, load_rig
+from cablescaffold.mjcf import mjcf
+from cablescaffold.rig import load_rig
 from cablescaffold.statics import tensions as distribute
 
 mujoco = pytest.importorskip("mujoco")
@@ -26,42 +28,6 @@ N = RIG.n
 H = 1e-4  # s, both engines
 LOG = 10  # steps between logged samples (1 ms)
 DURATION = 1.0
-
-
-def mjcf(l0) -> str:
-    k = RIG.stiffness / l0
-    izz = float(RIG.inertia)
-    # I_xx, I_yy play no part (no rotation about x or y); MuJoCo requires the triangle
-    # inequality I_xx + I_yy >= I_zz, so they cannot be "small": take I_zz for both
-    inertia = f"{izz!r} {izz!r} {izz!r}"
-    world_sites = "".join(
-        f'<site name="anchor{i}" pos="{float(x)!r} {float(y)!r} 0"/>'
-        for i, (x, y) in enumerate(RIG.anchors))
-    body_sites = "".join(
-        f'<site name="corner{i}" pos="{float(x)!r} {float(y)!r} 0"/>'
-        for i, (x, y) in enumerate(RIG.attachments))
-    tendons = "".join(
-        f'<spatial name="cord{i}" stiffness="{float(k[i])!r}" '
-        f'springlength="0 {float(l0[i])!r}" damping="0">'
-        f'<site site="anchor{i}"/><site site="corner{i}"/></spatial>'
-        for i in range(N))
-    return f"""
-<mujoco model="planar-cable-platform">
-  <option timestep="{H!r}" integrator="RK4" gravity="0 {-GRAVITY!r} 0">
-    <flag contact="disable"/>
-  </option>
-  <worldbody>
-    {world_sites}
-    <body name="platform">
-      <joint name="x" type="slide" axis="1 0 0"/>
-      <joint name="y" type="slide" axis="0 1 0"/>
-      <joint name="theta" type="hinge" axis="0 0 1"/>
-      <inertial pos="0 0 0" mass="{float(RIG.mass)!r}" diaginertia="{inertia}"/>
-      {body_sites}
-    </body>
-  </worldbody>
-  <tendon>{tendons}</tendon>
-</mujoco>"""
 
 
 CASES = {
@@ -80,7 +46,7 @@ def test_passive_dynamics_agree_with_mujoco(pose, t_min, dp):
     X0, l0 = dy.initial_state(RIG, pose, res.tensions)
     X0[:3] += dp
 
-    model = mujoco.MjModel.from_xml_string(mjcf(l0))
+    model = mujoco.MjModel.from_xml_string(mjcf(RIG, l0, H))
     data = mujoco.MjData(model)
     data.qpos[:] = X0[:3]
     mujoco.mj_forward(model, data)

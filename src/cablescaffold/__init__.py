@@ -20,7 +20,7 @@ __all__ = ["Rig", "load_rig", "simulate", "InputError", "RigError", "__version__
 
 _SUBMODULES = {
     "kinematics", "statics", "workspace", "trajectory", "dynamics", "control", "sim",
-    "scenario", "sensors", "plots", "metrics", "paper", "report", "batch", "animate",
+    "scenario", "sensors", "plots", "metrics", "paper", "report", "batch", "animate", "mjcf",
 }
 
 
