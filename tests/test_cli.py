@@ -196,6 +196,14 @@ BAD = [
                  id="out-not-png"),
     pytest.param(["tensions", "0.3", "0.3", "0", "--method", "closest"], r"--method",
                  id="method-closest"),
+    # the parser's own errors, in the same one-line form
+    pytest.param(["simulate", "--bogus"], r"No such option: --bogus", id="unknown-option"),
+    pytest.param(["ik", "0.1"], r"Missing argument 'y'.*cablescaffold ik -h",
+                 id="missing-argument"),
+    pytest.param(["workspace", "--out", "{dir}/w.png", "--resolution", "abc"],
+                 r"Invalid value for '--resolution'", id="resolution-not-integer"),
+    pytest.param(["simulate", "paper-sim", "--out"], r"'--out' requires an argument",
+                 id="option-without-value"),
 ]
 
 
@@ -212,13 +220,10 @@ def test_bad_input_exits_2_with_one_line(bad_files, args, match):
     assert proc.stdout == ""
 
 
-def test_unparsable_option_is_a_short_usage_error(tmp_path):
-    """Click's own parse errors (not an integer) also exit 2, in a few lines, no traceback."""
-    proc = run_process("workspace", "--out", str(tmp_path / "w.png"), "--resolution", "abc")
-    assert proc.returncode == 2
-    assert "Traceback" not in proc.stderr
-    assert "--resolution" in proc.stderr
-    assert len(proc.stderr.strip().splitlines()) <= 8
+def test_bare_command_prints_its_help():
+    proc = run_process("rig")
+    assert proc.returncode == 2 and proc.stderr == ""
+    assert "show" in proc.stdout
 
 
 def test_input_errors_reach_main_unhandled_in_app():

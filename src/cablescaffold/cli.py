@@ -375,13 +375,35 @@ def rig_show(
     typer.echo(f"  encoder            {r.counts_per_meter[0]:.1f} counts/m of cable")
 
 
+def _parser_error(exc: Exception) -> bool:
+    """Whether ``exc`` is the command-line parser's own error (Click's ``ClickException``,
+    which typer >= 0.29 vendors under its own module: recognised by its interface)."""
+    return hasattr(exc, "format_message") and hasattr(exc, "exit_code")
+
+
 def main() -> None:
-    """Console entry point: run the app, turning bad input into exit code 2."""
+    """Console entry point: run the app, turning bad input into one line on stderr and exit
+    code 2: our own checks (:class:`InputError`) and the parser's (an unknown option, a
+    missing argument, a value of the wrong type) alike."""
     try:
-        app()
+        code = app(prog_name="cablescaffold", standalone_mode=False)
     except InputError as exc:
         typer.echo(f"error: {exc}", err=True)
         sys.exit(2)
+    except typer.Abort:
+        typer.echo("aborted", err=True)
+        sys.exit(1)
+    except Exception as exc:
+        if not _parser_error(exc):
+            raise
+        ctx = getattr(exc, "ctx", None)
+        if type(exc).__name__ == "NoArgsIsHelpError":  # a bare command: its help
+            typer.echo(exc.format_message())
+        else:
+            hint = f" (see '{ctx.command_path} -h')" if ctx is not None else ""
+            typer.echo(f"error: {exc.format_message()}{hint}", err=True)
+        sys.exit(exc.exit_code)
+    sys.exit(code if isinstance(code, int) else 0)
 
 
 if __name__ == "__main__":
