@@ -53,7 +53,7 @@ def test_ik_plain_shows_lengths_with_units():
 
 def test_ik_json():
     d = run_json("ik", "0.1", "0.1", "0")
-    assert set(d) == {"pose", "lengths"}
+    assert set(d) == {"pose", "lengths", "inside_frame"}
     assert d["pose"] == [0.1, 0.1, 0.0]
     # JSON floats are written with repr: exact
     np.testing.assert_array_equal(d["lengths"], cable_lengths(RIG, [0.1, 0.1, 0.0]))
@@ -231,3 +231,12 @@ def test_input_errors_reach_main_unhandled_in_app():
     result = runner.invoke(app, ["ik", "abc", "0", "0"])
     assert result.exit_code != 0
     assert type(result.exception).__name__ == "UsageError"
+
+
+def test_ik_outside_the_frame_warns():
+    proc = run_process("ik", "0.01", "0.3", "0")
+    assert proc.returncode == 0
+    assert "l4 = " in proc.stdout
+    assert proc.stderr.strip() == "warning: the platform leaves the 0.6 x 0.7 m frame at this pose"
+    assert run_json("ik", "0.01", "0.3", "0")["inside_frame"] is False
+    assert run_json("ik", "0.3", "0.3", "0")["inside_frame"] is True

@@ -77,16 +77,21 @@ def ik(
 ) -> None:
     """Cable lengths for a pose (inverse kinematics)."""
     from .kinematics import cable_lengths
+    from .workspace import inside_frame
 
     r = _load(rig)
     pose = _pose_args(x, y, theta, deg)
     lengths = cable_lengths(r, pose)
+    inside = bool(inside_frame(r, pose))
     if as_json:
-        _emit_json({"pose": pose, "lengths": lengths.tolist()})
+        _emit_json({"pose": pose, "lengths": lengths.tolist(), "inside_frame": inside})
         return
     typer.echo(f"pose: x = {pose[0]:g} m, y = {pose[1]:g} m, theta = {pose[2]:g} rad")
     for i, v in enumerate(lengths, start=1):
         typer.echo(f"  l{i} = {v:.6f} m")
+    if not inside:
+        typer.echo(f"warning: the platform leaves the {r.frame_width:g} x {r.frame_height:g} m "
+                   "frame at this pose", err=True)
 
 
 @app.command(context_settings=NUMERIC)

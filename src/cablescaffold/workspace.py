@@ -89,7 +89,7 @@ def inside_frame(rig: Rig, poses, tol: float = 1e-12) -> np.ndarray:
     Parameters
     ----------
     rig : Rig
-    poses : ndarray, shape (..., 3), (m, m, rad)
+    poses : array_like, shape (..., 3), (m, m, rad)
     tol : float, m
         Slack allowed at the frame's edges.
 
@@ -97,7 +97,8 @@ def inside_frame(rig: Rig, poses, tol: float = 1e-12) -> np.ndarray:
     -------
     ndarray of bool, shape (...)
     """
-    x, y, th = poses[..., 0], poses[..., 1], poses[..., 2]
+    p = np.asarray(poses, float)
+    x, y, th = p[..., 0], p[..., 1], p[..., 2]
     c = np.abs(np.cos(th))
     s = np.abs(np.sin(th))
     hb, ha = rig.platform_width / 2, rig.platform_height / 2
