@@ -76,8 +76,7 @@ def ik(
     as_json: JsonOpt = False,
 ) -> None:
     """Cable lengths for a pose (inverse kinematics)."""
-    from .kinematics import cable_lengths
-    from .workspace import inside_frame
+    from .kinematics import cable_lengths, inside_frame
 
     r = _load(rig)
     pose = _pose_args(x, y, theta, deg)

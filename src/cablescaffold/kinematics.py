@@ -28,6 +28,7 @@ __all__ = [
     "rotation",
     "attachment_points",
     "platform_corners",
+    "inside_frame",
     "cable_vectors",
     "cable_lengths",
     "unit_vectors",
@@ -154,6 +155,36 @@ def platform_corners(rig: Rig, poses) -> np.ndarray:
     hb, ha = rig.platform_width / 2, rig.platform_height / 2
     local = np.array([[-hb, -ha], [hb, -ha], [hb, ha], [-hb, ha]])
     return _frame_points(p, local)
+
+
+def inside_frame(rig: Rig, poses, tol: float = 1e-12) -> np.ndarray:
+    """Whether the whole platform (every corner) lies inside the frame at each pose.
+
+    The rotated rectangle reaches ``|cos| b/2 + |sin| a/2`` to either side of its centre in
+    x and ``|sin| b/2 + |cos| a/2`` in y (b, a: platform width, height), so its four corners
+    are inside exactly when that box is (as :func:`platform_corners`
+    would show, with four times the work).
+
+    Parameters
+    ----------
+    rig : Rig
+    poses : array_like, shape (..., 3), (m, m, rad)
+    tol : float, m
+        Slack allowed at the frame's edges.
+
+    Returns
+    -------
+    ndarray of bool, shape (...)
+    """
+    p = np.asarray(poses, float)
+    x, y, th = p[..., 0], p[..., 1], p[..., 2]
+    c = np.abs(np.cos(th))
+    s = np.abs(np.sin(th))
+    hb, ha = rig.platform_width / 2, rig.platform_height / 2
+    ex = c * hb + s * ha
+    ey = s * hb + c * ha
+    return ((x - ex >= -tol) & (x + ex <= rig.frame_width + tol)
+            & (y - ey >= -tol) & (y + ey <= rig.frame_height + tol))
 
 
 def _vectors(rig: Rig, p: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:

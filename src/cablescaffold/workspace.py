@@ -13,6 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .errors import InfeasibleMotionError, InputError
+from .kinematics import inside_frame
 from .rig import Rig
 from .statics import REASONS, feasibility4, gravity_wrench, tensions
 
@@ -76,36 +77,6 @@ class PoseEvaluation:
     def why(self, index: int) -> str:
         """Reason text for the pose at flat ``index``."""
         return _REASONS[int(np.asarray(self.reason).ravel()[index])]
-
-
-def inside_frame(rig: Rig, poses, tol: float = 1e-12) -> np.ndarray:
-    """Whether the whole platform (every corner) lies inside the frame at each pose.
-
-    The rotated rectangle reaches ``|cos| b/2 + |sin| a/2`` to either side of its centre in
-    x and ``|sin| b/2 + |cos| a/2`` in y (b, a: platform width, height), so its four corners
-    are inside exactly when that box is (as :func:`~cablescaffold.kinematics.platform_corners`
-    would show, with four times the work).
-
-    Parameters
-    ----------
-    rig : Rig
-    poses : array_like, shape (..., 3), (m, m, rad)
-    tol : float, m
-        Slack allowed at the frame's edges.
-
-    Returns
-    -------
-    ndarray of bool, shape (...)
-    """
-    p = np.asarray(poses, float)
-    x, y, th = p[..., 0], p[..., 1], p[..., 2]
-    c = np.abs(np.cos(th))
-    s = np.abs(np.sin(th))
-    hb, ha = rig.platform_width / 2, rig.platform_height / 2
-    ex = c * hb + s * ha
-    ey = s * hb + c * ha
-    return ((x - ex >= -tol) & (x + ex <= rig.frame_width + tol)
-            & (y - ey >= -tol) & (y + ey <= rig.frame_height + tol))
 
 
 def evaluate_poses(rig: Rig, poses, wrenches=None, details: bool = True) -> PoseEvaluation:
