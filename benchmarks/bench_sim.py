@@ -152,11 +152,15 @@ def main() -> None:
             shutil.rmtree(d, ignore_errors=True)
     w = min(warm, key=lambda r: r["first_call"])
     c = min(cleared, key=lambda r: r["first_call"])
+    c_worst = max(cleared, key=lambda r: r["first_call"])
     loaded = all(r["hits"] >= 1 and r["misses"] == 0 for r in warm)
     report("   cache warm: first call (process)",
            f"{w['first_call']:.2f} ({w['process']:.2f}) s", "< 5 s", w["first_call"] < 5)
-    report("   cache cleared: first call (process)",
-           f"{c['first_call']:.2f} ({c['process']:.2f}) s", "< 5 s", c["first_call"] < 5)
+    report("   cache cleared: first call (process), best of 2",
+           f"{c['first_call']:.2f} ({c['process']:.2f}) s", None, None)
+    report("   cache cleared: first call (process), worst of 2",
+           f"{c_worst['first_call']:.2f} ({c_worst['process']:.2f}) s", "< 5 s",
+           c_worst["first_call"] < 5)
     report("   sim._run_4 (the loop) loaded from the cache",
            f"hits {sum(r['hits'] for r in warm)}, misses {sum(r['misses'] for r in warm)}",
            "loaded", loaded)
