@@ -11,7 +11,7 @@
    (baseline_scipy.py), (b) MuJoCo stepping the platform on four tension-only tendons at the
    same 1 ms RK4 step, winches and PI in Python (baseline_mujoco.py). Their RMS tracking errors
    against ours, and the speed ratios (target: ours >= 100x faster than each).
-4. Batch throughput (``cablescaffold.batch.run_batch``) over a 32-run kp x ki sweep of
+4. Batch throughput (``cablescaffold.batch.run_batch``) over a 128-run kp x ki sweep of
    paper-sim: one worker (in this process) against ``os.cpu_count()`` worker processes.
 
 Every figure and every ratio comes from this one run. Nothing is asserted: the script prints
@@ -46,7 +46,7 @@ from cablescaffold.scenario import load_scenario  # noqa: E402
 SCENARIO = "paper-sim"
 REPEATS = 40  # warm whole runs timed
 BATCH_KP = [1000.0, 1500.0, 2000.0, 2500.0]
-BATCH_KI = [200.0, 300.0, 400.0, 500.0, 600.0, 700.0, 800.0, 900.0]
+BATCH_KI = [float(v) for v in np.linspace(200.0, 900.0, 32)]  # 128 runs with BATCH_KP
 
 COLD_CODE = """
 import json, time
