@@ -224,8 +224,8 @@ def plan(
         zeros = np.zeros((K, n))
         return Reference(t=t, pose=pose, velocity=vel, acceleration=acc, lengths=lengths,
                          length_rates=rates, encoder_lengths=np.ascontiguousarray(lengths),
-                         tensions=zeros,
-                         voltage_ff=zeros, current_ff=zeros, mode=mode, initial_tensions=T0)
+                         tensions=zeros, voltage_ff=zeros, current_ff=zeros, mode=mode,
+                         initial_tensions=T0)
     # inertial + gravity wrench: W t = M a - w_g  <=>  W t + (w_g - M a) = 0
     inertial = np.stack([-rig.mass * acc[:, 0], -rig.mass * acc[:, 1] - rig.mass * GRAVITY,
                          -rig.inertia * acc[:, 2]], -1)
@@ -305,7 +305,8 @@ def controller_update(k, counts, currents, C):
     """:func:`controller_step` with its arguments after ``currents`` as one tuple ``C``
     (:meth:`CordController.kernel_args`): the form compiled loops call. Fills ``C[-1]`` (the
     duties). Inlined into its compiled callers (the closed loop): a call would pass the
-    twenty-three arrays of ``C`` on the stack each period (a third of the controller's cost)."""
+    twenty-three arrays of ``C`` on the stack each period (measured: 0.3 ms of the 3.3 ms
+    loop of paper-sim, 40 % of the controller's share)."""
     (l_init, cpm, cpr, enc_ref, v_ff, i_ff, qd_ref, mode, kp, ki, kpi, kii, kdi, dt, vmax, levels,
      R, Ke_out, integ, integ_i, prev_counts, prev_mode, duty) = C
     n = counts.shape[0]

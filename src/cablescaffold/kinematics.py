@@ -162,8 +162,8 @@ def inside_frame(rig: Rig, poses, tol: float = 1e-12) -> np.ndarray:
 
     The rotated rectangle reaches ``|cos| b/2 + |sin| a/2`` to either side of its centre in
     x and ``|sin| b/2 + |cos| a/2`` in y (b, a: platform width, height), so its four corners
-    are inside exactly when that box is (as :func:`platform_corners`
-    would show, with four times the work).
+    are inside exactly when that box is (as :func:`platform_corners` would show, with four
+    times the work).
 
     Parameters
     ----------
