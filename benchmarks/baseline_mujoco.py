@@ -17,12 +17,10 @@ from __future__ import annotations
 
 import mujoco
 import numpy as np
-from baseline_scipy import PI, rms_errors
+from baseline_scipy import PI, rms_errors, setup
 
-from cablescaffold.control import plan
-from cablescaffold.dynamics import STICK_TIME, initial_state
+from cablescaffold.dynamics import STICK_TIME
 from cablescaffold.mjcf import mjcf
-from cablescaffold.scenario import load_scenario
 
 
 class Winches:
@@ -56,13 +54,7 @@ class Winches:
 
 def run(name: str = "paper-sim") -> dict:
     """The whole closed-loop run; returns the logged poses and the RMS errors."""
-    sc = load_scenario(name)
-    rig = sc.rig
-    if sc.controller != "pi":
-        raise ValueError("the baseline implements the plain PI only")
-    ref = plan(rig, sc.trajectory, sc.rate, duration=sc.duration, controller=sc.controller,
-               tension_set=sc.tension_set, pretension=sc.pretension)
-    X0, l0z = initial_state(rig, ref.pose[0], ref.initial_tensions)
+    sc, rig, ref, X0, l0z = setup(name)
     n = rig.n
     dt = 1.0 / sc.rate
     sub = max(1, round(dt / sc.step))

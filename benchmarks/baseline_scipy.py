@@ -99,15 +99,22 @@ class PI:
         return duty * self.vmax
 
 
-def run(name: str = "paper-sim") -> dict:
-    """The whole closed-loop run; returns the logged time series and the RMS errors."""
+def setup(name: str):
+    """Scenario, rig, plan, initial state and unstretched lengths of a baseline run (the
+    package's planning and start, so that only the loop differs)."""
     sc = load_scenario(name)
     rig = sc.rig
     if sc.controller != "pi":
         raise ValueError("the baseline implements the plain PI only")
     ref = plan(rig, sc.trajectory, sc.rate, duration=sc.duration, controller=sc.controller,
                tension_set=sc.tension_set, pretension=sc.pretension)
-    X, l0z = initial_state(rig, ref.pose[0], ref.initial_tensions)
+    X0, l0z = initial_state(rig, ref.pose[0], ref.initial_tensions)
+    return sc, rig, ref, X0, l0z
+
+
+def run(name: str = "paper-sim") -> dict:
+    """The whole closed-loop run; returns the logged time series and the RMS errors."""
+    sc, rig, ref, X, l0z = setup(name)
     rhs = make_rhs(rig, l0z)
     ctrl = PI(rig, sc, ref)
     n = rig.n

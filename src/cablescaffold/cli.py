@@ -35,6 +35,10 @@ NUMERIC = {"ignore_unknown_options": True, "allow_interspersed_args": True}
 RigOpt = Annotated[str, typer.Option("--rig", help="Preset name or rig TOML file.")]
 JsonOpt = Annotated[bool, typer.Option("--json", help="Print JSON (SI units).")]
 DegOpt = Annotated[bool, typer.Option("--deg", help="Angles in degrees instead of radians.")]
+# a pose on the command line (text, parsed by _pose_args so that bad numbers get our message)
+XArg = Annotated[str, typer.Argument(help="Platform x, m.")]
+YArg = Annotated[str, typer.Argument(help="Platform y, m.")]
+ThetaArg = Annotated[str, typer.Argument(help="Platform angle, rad (deg with --deg).")]
 
 
 class UsageError(InputError):
@@ -68,9 +72,9 @@ def _pose_args(x: str, y: str, theta: str, deg: bool) -> list[float]:
 
 @app.command(context_settings=NUMERIC)
 def ik(
-    x: Annotated[str, typer.Argument(help="Platform x, m.")],
-    y: Annotated[str, typer.Argument(help="Platform y, m.")],
-    theta: Annotated[str, typer.Argument(help="Platform angle, rad (deg with --deg).")],
+    x: XArg,
+    y: YArg,
+    theta: ThetaArg,
     rig: RigOpt = "paper",
     deg: DegOpt = False,
     as_json: JsonOpt = False,
@@ -142,9 +146,9 @@ def fk(
 
 @app.command(context_settings=NUMERIC)
 def tensions(
-    x: Annotated[str, typer.Argument(help="Platform x, m.")],
-    y: Annotated[str, typer.Argument(help="Platform y, m.")],
-    theta: Annotated[str, typer.Argument(help="Platform angle, rad (deg with --deg).")],
+    x: XArg,
+    y: YArg,
+    theta: ThetaArg,
     rig: RigOpt = "paper",
     deg: DegOpt = False,
     method: Annotated[str, typer.Option(help="min (default), mid or closest.")] = "min",
