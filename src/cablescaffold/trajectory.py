@@ -1237,8 +1237,8 @@ def check_inside_frame(trajectory: Trajectory, rig: Rig | str, *, rate=FRAME_CHE
     """Refuse a trajectory on which a platform corner leaves the frame.
 
     The trajectory is sampled at ``max(rate, min_samples / duration)`` (its end included), and
-    the corners ``p + R(theta) c`` (from :func:`cablescaffold.kinematics.platform_corners`)
-    must lie in [0, W] x [0, H] up to GEOMETRY_RTOL of the frame size.
+    the platform's corners must lie in [0, W] x [0, H] up to GEOMETRY_RTOL of the frame size
+    (:func:`cablescaffold.kinematics.inside_frame`, the one frame test of the package).
 
     Parameters
     ----------
@@ -1256,7 +1256,8 @@ def check_inside_frame(trajectory: Trajectory, rig: Rig | str, *, rate=FRAME_CHE
     TrajectoryError
         Naming the first time and pose where a corner is outside, the corner and the frame.
     """
-    from .kinematics import platform_corners  # here: only the frame check needs kinematics
+    # here: only the frame check needs kinematics
+    from .kinematics import inside_frame, platform_corners
 
     rig = load_rig(rig)
     r = _positive("rate", rate, "Hz")
@@ -1264,17 +1265,16 @@ def check_inside_frame(trajectory: Trajectory, rig: Rig | str, *, rate=FRAME_CHE
         smp = trajectory.sample(max(r, min_samples / trajectory.duration))
     else:
         smp = trajectory.evaluate(np.zeros(1))
-    corners = np.asarray(platform_corners(rig, smp.pose))  # (T, 4, 2), m
     W, H = rig.frame_width, rig.frame_height
     tol = GEOMETRY_RTOL * max(W, H)
-    x, y = corners[..., 0], corners[..., 1]
-    outside = (x < -tol) | (x > W + tol) | (y < -tol) | (y > H + tol)  # (T, 4)
-    if np.any(outside):
-        i = int(np.flatnonzero(outside.any(axis=1))[0])
-        c = int(np.flatnonzero(outside[i])[0])
+    inside = inside_frame(rig, smp.pose, tol)
+    if not np.all(inside):
+        i = int(np.flatnonzero(~inside)[0])
+        x, y = np.asarray(platform_corners(rig, smp.pose[i])).T  # the corners there, m
+        c = int(np.argmax(np.maximum.reduce([-x, x - W, -y, y - H])))  # the farthest out
         raise TrajectoryError(
             f"trajectory leaves the frame at t = {smp.t[i]:.3f} s, pose {_fmt_pose(smp.pose[i])}"
-            f": a platform corner at ({x[i, c]:.4g}, {y[i, c]:.4g}) m is outside the "
+            f": a platform corner at ({x[c]:.4g}, {y[c]:.4g}) m is outside the "
             f"{W:g} x {H:g} m frame",
             "rig",
         )
