@@ -19,8 +19,8 @@ import mujoco
 import numpy as np
 from baseline_scipy import PI, rms_errors, setup
 
-from cablescaffold.dynamics import STICK_TIME
-from cablescaffold.mjcf import mjcf
+from cablescaffold.sim.mjcf import mjcf
+from cablescaffold.sim.plant import STICK_TIME
 
 
 class Winches:

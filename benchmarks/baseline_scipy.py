@@ -1,6 +1,6 @@
 """Baseline (a) of bench_sim.py: the closed loop as a Python user would first write it.
 
-The same plant as :func:`cablescaffold.dynamics.derivative` (platform, four unilateral elastic
+The same plant as :func:`cablescaffold.sim.plant.derivative` (platform, four unilateral elastic
 cables with axial damping, winches with viscous and Karnopp dry friction, DC motors), written
 here once more as a plain numpy right-hand side, integrated by ``scipy.integrate.solve_ivp``
 (RK45, rtol 1e-6) from one control period to the next, with the paper's PI controller in plain
@@ -17,10 +17,10 @@ import numpy as np
 from scipy.integrate import solve_ivp
 
 from cablescaffold.control import convert_gains, plan
-from cablescaffold.dynamics import STICK_TIME, initial_state
-from cablescaffold.kinematics import cable_lengths
-from cablescaffold.rig import GRAVITY
-from cablescaffold.scenario import load_scenario
+from cablescaffold.model.kinematics import cable_lengths
+from cablescaffold.model.rig import GRAVITY
+from cablescaffold.sim.plant import STICK_TIME, initial_state
+from cablescaffold.sim.scenario import load_scenario
 
 RTOL = 1e-6
 ATOL = 1e-9

@@ -22,7 +22,7 @@ from pathlib import Path
 import numpy as np
 
 from cablescaffold import kinematics, statics, workspace
-from cablescaffold.rig import load_rig
+from cablescaffold.model.rig import load_rig
 
 N_POSES = 1_000_000
 

@@ -41,7 +41,7 @@ import baseline_scipy  # noqa: E402
 
 import cablescaffold  # noqa: E402
 from cablescaffold import batch  # noqa: E402
-from cablescaffold.scenario import load_scenario  # noqa: E402
+from cablescaffold.sim.scenario import load_scenario  # noqa: E402
 
 SCENARIO = "paper-sim"
 REPEATS = 40  # warm whole runs timed

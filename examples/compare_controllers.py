@@ -9,8 +9,8 @@ Set ``CABLESCAFFOLD_EXAMPLE_QUICK=1`` to simulate 2 s only.
 
 import os
 
-from cablescaffold.scenario import load_scenario
 from cablescaffold.sim import simulate
+from cablescaffold.sim.scenario import load_scenario
 
 QUICK = os.environ.get("CABLESCAFFOLD_EXAMPLE_QUICK") == "1"
 

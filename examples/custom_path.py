@@ -11,9 +11,9 @@ import os
 import sys
 from pathlib import Path
 
-from cablescaffold.plots import write_figures
-from cablescaffold.scenario import scenario_from_dict
 from cablescaffold.sim import simulate
+from cablescaffold.sim.scenario import scenario_from_dict
+from cablescaffold.viz.plots import write_figures
 
 QUICK = os.environ.get("CABLESCAFFOLD_EXAMPLE_QUICK") == "1"
 
@@ -29,7 +29,7 @@ WAYPOINTS = {
         "a_max": 0.10,         # m/s^2
         "blend_radius": 0.05,  # m
     },
-    # The paper's simulation controller and gains (see src/cablescaffold/scenarios/).
+    # The paper's simulation controller and gains (see src/cablescaffold/sim/scenarios/).
     "controller": {"type": "pi", "kp": 2000.0, "ki": 500.0, "gain_units": "N*m/m",
                    "rate": 1000.0, "pwm": False},
     "sensors": {"encoder": "ideal"},

@@ -13,10 +13,10 @@ import re
 import sys
 from pathlib import Path
 
-from cablescaffold.plots import write_figures
-from cablescaffold.rig import load_rig, rig_to_toml
-from cablescaffold.scenario import load_scenario, scenario_from_dict
+from cablescaffold.model.rig import load_rig, rig_to_toml
 from cablescaffold.sim import simulate
+from cablescaffold.sim.scenario import load_scenario, scenario_from_dict
+from cablescaffold.viz.plots import write_figures
 
 QUICK = os.environ.get("CABLESCAFFOLD_EXAMPLE_QUICK") == "1"
 

@@ -9,8 +9,8 @@ import pytest
 from cablescaffold import batch
 from cablescaffold.batch import run_batch, sweep
 from cablescaffold.errors import InfeasibleMotionError, InputError, ScenarioError
-from cablescaffold.scenario import load_scenario
 from cablescaffold.sim import SimulationResult, simulate
+from cablescaffold.sim.scenario import load_scenario
 
 DURATION = 0.4  # s of each short run (400 control periods of paper-sim)
 

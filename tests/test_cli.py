@@ -14,9 +14,9 @@ import pytest
 from typer.testing import CliRunner
 
 from cablescaffold.cli import app
-from cablescaffold.kinematics import cable_lengths
-from cablescaffold.rig import load_rig, rig_to_toml
-from cablescaffold.statics import tensions
+from cablescaffold.model.kinematics import cable_lengths
+from cablescaffold.model.rig import load_rig, rig_to_toml
+from cablescaffold.model.statics import tensions
 
 RIG = load_rig("paper")
 PAPER_TOML = rig_to_toml(RIG)

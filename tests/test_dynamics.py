@@ -1,4 +1,4 @@
-"""Physics checks of the plant alone (``cablescaffold.dynamics``): the simulated series are
+"""Physics checks of the plant alone (``cablescaffold.sim.plant``): the simulated series are
 compared with the laws they must obey, not with another run of the same code.
 
 Every assertion carries its tolerance and the reason for it. Recurring arguments:
@@ -24,10 +24,11 @@ import math
 import numpy as np
 import pytest
 
-from cablescaffold import dynamics as dy
-from cablescaffold import kinematics as kin
-from cablescaffold.rig import GRAVITY, load_rig
-from cablescaffold.statics import tensions as distribute
+from cablescaffold.model import kinematics as kin
+from cablescaffold.model.rig import GRAVITY, load_rig
+from cablescaffold.model.statics import tensions as distribute
+from cablescaffold.sim import plant as dy
+from cablescaffold.sim.integrator import Plant
 
 RIG = load_rig("paper")
 N = RIG.n
@@ -47,7 +48,7 @@ def equilibrium(pose, t_min=0.3):
     return X0, l0z, np.asarray(res.tensions)
 
 
-def tensions_at(plant: dy.Plant, V=None) -> np.ndarray:
+def tensions_at(plant: Plant, V=None) -> np.ndarray:
     """Cable tensions at the plant's current state (the compiled right-hand side fills them)."""
     V = np.zeros(N) if V is None else np.asarray(V, float)
     dX = np.empty_like(plant.X)
@@ -56,7 +57,7 @@ def tensions_at(plant: dy.Plant, V=None) -> np.ndarray:
     return T
 
 
-def run_logged(plant: dy.Plant, V, h: float, duration: float):
+def run_logged(plant: Plant, V, h: float, duration: float):
     """Step ``plant`` one RK4 step at a time; log the state and tensions at every step.
 
     Returns t (K+1,), X (K+1, 6+3n), T (K+1, n), the first row being the initial state.
@@ -108,7 +109,7 @@ HOLD_POSES = {
 def test_static_hold_stays_at_statics_solution(pose, friction):
     X0, l0z, T_stat = equilibrium(pose)
     # frictionless: the hold is the equilibrium itself, not dry friction masking an imbalance
-    plant = dy.Plant(RIG, X0, l0z, h=1e-4, overrides=None if friction else {"tau0": 0.0})
+    plant = Plant(RIG, X0, l0z, h=1e-4, overrides=None if friction else {"tau0": 0.0})
     plant.step(holding_voltage(X0), 1.0)
     # The initial state is exact up to the rounding of l0 = l / (1 + T/EA) (1e-16 of 0.4 m):
     # a residual force EA/l0 * 4e-17 m ~ 1e-13 N moves 0.1 kg by < 1e-12 m in 1 s; 1e-9 m
@@ -150,7 +151,7 @@ def test_newton_momentum_balance_from_logged_tensions(pose, t_min, dp, slack):
     X0, l0z, _ = equilibrium(pose, t_min)
     X0[:3] += dp
     # tau0 = 1000 N m: the stick band of the friction model holds each pulley at q' = 0
-    plant = dy.Plant(RIG, X0, l0z, h=h, overrides={"tau0": 1e3})
+    plant = Plant(RIG, X0, l0z, h=h, overrides={"tau0": 1e3})
     t, X, T = run_logged(plant, holding_voltage(X0), h, 0.2)
     # winches locked: q' obeys q'' = -q'/STICK_TIME from 0, so q stays exactly 0
     assert np.max(np.abs(X[:, IQ])) < 1e-12
@@ -202,7 +203,7 @@ def released_run(h, duration, overrides, pose=RELEASE[0], dp=RELEASE[1], t_min=0
     X0, l0z, _ = equilibrium(pose, t_min)
     X0[:3] += dp
     X0[II] = 0.0  # no current, and with Ke = 0 and V = 0 none ever flows
-    plant = dy.Plant(RIG, X0, l0z, h=h, overrides=overrides)
+    plant = Plant(RIG, X0, l0z, h=h, overrides=overrides)
     t, X, T = run_logged(plant, np.zeros(N), h, duration)
     return plant, t, X, T
 
@@ -314,7 +315,7 @@ def test_friction_holds_under_load_below_tau0(h):
     X0, l0z, _ = equilibrium((0.30, 0.35, 0.0))
     X0[:3] += (0.001, 0.0005, 0.005)
     X0[II] = 0.0
-    plant = dy.Plant(RIG, X0, l0z, h=h)
+    plant = Plant(RIG, X0, l0z, h=h)
     t, X, T = run_logged(plant, np.zeros(N), h, 1.0)
     # precondition: the load torque T r stays below tau0 = 0.1 N m (and does vary)
     assert np.max(T) * R_PULLEY < float(RIG.dry_friction[0])
@@ -332,7 +333,7 @@ def test_friction_coasting_winch_stops_without_chatter(qd0, h):
     X0, l0z, _ = equilibrium((0.30, 0.35, 0.0))
     X0[II] = 0.0
     X0[IQD] = qd0
-    plant = dy.Plant(RIG, X0, l0z, h=h)
+    plant = Plant(RIG, X0, l0z, h=h)
     t, X, T = run_logged(plant, np.zeros(N), h, 1.0)
     qd = X[:, IQD]
     # a handful at most: the Karnopp stick band decays q' to zero without crossing it
@@ -371,7 +372,7 @@ def test_friction_breakaway_threshold(fraction, direction):
     X0[II] = 0.0
     V = np.zeros(N)
     V[0] = fraction * breakaway_voltage(T0[0], direction)
-    plant = dy.Plant(RIG, X0, l0z, h=1e-4)
+    plant = Plant(RIG, X0, l0z, h=1e-4)
     t, X, T = run_logged(plant, V, 1e-4, 0.3)
     dq = X[-1, 6] - X[0, 6]
     if fraction < 1:
@@ -391,7 +392,7 @@ def test_friction_kinetic_regime_acceleration():
     X0, l0z, _ = equilibrium((0.30, 0.35, 0.0))
     X0[II] = 0.0
     V = np.array([10.0, -10.0, 6.0, -6.0])  # large: well past breakaway both ways
-    plant = dy.Plant(RIG, X0, l0z, h=1e-4)
+    plant = Plant(RIG, X0, l0z, h=1e-4)
     plant.step(V, 0.02)
     qd = plant.X[IQD]
     J = RIG.winch_inertia
@@ -423,7 +424,7 @@ def test_motor_current_rises_with_time_constant_L_over_R(i0, h):
     V = np.array([5.0, -5.0, 12.0, 0.0])
     # locked rotor: J = 1e9 kg m^2, so q' < N Kt i t / J ~ 1e-11 rad/s and the back-EMF
     # N Ke q' < 1e-9 V, far below what is resolved here
-    plant = dy.Plant(RIG, X0, l0z, h=h, overrides={"J": 1e9})
+    plant = Plant(RIG, X0, l0z, h=h, overrides={"J": 1e9})
     t, X, _ = run_logged(plant, V, h, 5e-3)
     R = RIG.resistance
     tau = RIG.inductance / R

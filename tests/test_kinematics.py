@@ -12,7 +12,7 @@ from hypothesis import strategies as st
 
 from cablescaffold import kinematics as K
 from cablescaffold.errors import InputError, KinematicsError
-from cablescaffold.rig import load_rig
+from cablescaffold.model.rig import load_rig
 
 RIG = load_rig("paper")
 EPS = np.finfo(float).eps

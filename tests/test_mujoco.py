@@ -1,6 +1,6 @@
 """The passive platform-and-cables dynamics against an independent engine, MuJoCo.
 
-MuJoCo model (:func:`cablescaffold.mjcf.mjcf`): a planar body (slide x, slide y, hinge z;
+MuJoCo model (:func:`cablescaffold.sim.mjcf.mjcf`): a planar body (slide x, slide y, hinge z;
 gravity (0, -9.81, 0), so y is up as in our frame), mass and I_zz of the paper platform, four
 spatial tendons from the frame anchors to the platform corners with stiffness EA / l0 and
 ``springlength="0 l0"`` (MuJoCo's dead band: force k (L - l0) for L > l0, none below: a
@@ -15,11 +15,12 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from cablescaffold import dynamics as dy
-from cablescaffold import kinematics as kin
-from cablescaffold.mjcf import mjcf
-from cablescaffold.rig import load_rig
-from cablescaffold.statics import tensions as distribute
+from cablescaffold.model import kinematics as kin
+from cablescaffold.model.rig import load_rig
+from cablescaffold.model.statics import tensions as distribute
+from cablescaffold.sim import plant as dy
+from cablescaffold.sim.integrator import Plant
+from cablescaffold.sim.mjcf import mjcf
 
 mujoco = pytest.importorskip("mujoco")
 
@@ -53,7 +54,7 @@ def test_passive_dynamics_agree_with_mujoco(pose, t_min, dp):
     # same geometry: MuJoCo's tendon lengths are our cable lengths (rounding of a sqrt)
     assert np.max(np.abs(data.ten_length - kin.cable_lengths(RIG, X0[:3]))) < 1e-12
 
-    plant = dy.Plant(RIG, X0, l0, h=H, overrides={"cA": 0.0, "J": 1e9, "tau0": 0.0})
+    plant = Plant(RIG, X0, l0, h=H, overrides={"cA": 0.0, "J": 1e9, "tau0": 0.0})
     V = RIG.resistance * X0[6 + 2 * N:]  # holds the initial currents (irrelevant at J = 1e9)
     # same forces at the same state: MuJoCo's passive generalised force (tendon springs only)
     # is W T for our coordinates (x, y, theta); to rounding of k (L - l0), ~1e-13 N

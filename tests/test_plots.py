@@ -15,9 +15,9 @@ import pytest
 from PIL import Image
 
 from cablescaffold.errors import InputError
-from cablescaffold.plots import FIGURES, figure_kinds, plot, write_figures
-from cablescaffold.scenario import load_scenario
 from cablescaffold.sim import simulate
+from cablescaffold.sim.scenario import load_scenario
+from cablescaffold.viz.plots import FIGURES, figure_kinds, plot, write_figures
 
 
 @pytest.fixture(scope="module")
@@ -78,7 +78,7 @@ def test_slack_shading_matches_the_metrics(short_test2):
 
 
 def test_animation_gif(short_sim, tmp_path):
-    from cablescaffold.animate import FPS, animate
+    from cablescaffold.viz.animate import FPS, animate
 
     res = animate(short_sim, tmp_path / "a.gif", mp4=False)
     assert res.paths == [tmp_path / "a.gif"]
@@ -91,14 +91,14 @@ def test_animation_gif(short_sim, tmp_path):
 
 
 def test_animation_refuses_other_suffix(short_sim, tmp_path):
-    from cablescaffold.animate import animate
+    from cablescaffold.viz.animate import animate
 
     with pytest.raises(InputError, match=r"\.gif"):
         animate(short_sim, tmp_path / "a.png")
 
 
 def test_animation_mp4_with_the_video_extra(short_sim, tmp_path):
-    from cablescaffold.animate import animate, video_available
+    from cablescaffold.viz.animate import animate, video_available
 
     if not video_available():
         with pytest.raises(InputError, match="video"):

@@ -18,8 +18,8 @@ from pathlib import Path
 import pytest
 from PIL import Image
 
-from cablescaffold.paper import PAPER_TABLES
-from cablescaffold.rig import SCHEMA
+from cablescaffold.model.rig import SCHEMA
+from cablescaffold.viz.paper import PAPER_TABLES
 
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
 # Figures per scenario: paper-sim has ideal encoders (no hardware figure), the tests have 6.
@@ -68,7 +68,7 @@ class _Page(HTMLParser):
 
 @pytest.fixture(scope="module")
 def report(tmp_path_factory):
-    from cablescaffold.report import write_report
+    from cablescaffold.viz.report import write_report
 
     out = tmp_path_factory.mktemp("report")
     page = write_report(out)

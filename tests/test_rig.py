@@ -13,9 +13,16 @@ import numpy as np
 import pytest
 
 from cablescaffold.errors import InputError, RigError
-from cablescaffold.rig import Rig, load_rig, preset_names, rig_from_dict, rig_to_dict, rig_to_toml
+from cablescaffold.model.rig import (
+    Rig,
+    load_rig,
+    preset_names,
+    rig_from_dict,
+    rig_to_dict,
+    rig_to_toml,
+)
 
-PRESET_FILE = resources.files("cablescaffold").joinpath("presets", "paper.toml")
+PRESET_FILE = resources.files("cablescaffold.model").joinpath("presets", "paper.toml")
 
 
 # --------------------------------------------------------------------------------------------

@@ -19,14 +19,15 @@ import pytest
 from scipy.linalg import expm
 
 import cablescaffold as cs
-from cablescaffold import kinematics as kin
 from cablescaffold.control import CordController, convert_gains, plan
-from cablescaffold.dynamics import Plant, initial_state, state_size
 from cablescaffold.errors import InfeasibleMotionError, SimulationDiverged
-from cablescaffold.rig import GRAVITY, load_rig, rig_from_dict, rig_to_dict
-from cablescaffold.scenario import load_scenario, scenario_from_dict, scenario_names
-from cablescaffold.statics import tensions as distribute
-from cablescaffold.workspace import evaluate_poses
+from cablescaffold.model import kinematics as kin
+from cablescaffold.model.rig import GRAVITY, load_rig, rig_from_dict, rig_to_dict
+from cablescaffold.model.statics import tensions as distribute
+from cablescaffold.model.workspace import evaluate_poses
+from cablescaffold.sim.integrator import Plant
+from cablescaffold.sim.plant import initial_state, state_size
+from cablescaffold.sim.scenario import load_scenario, scenario_from_dict, scenario_names
 
 RIG = load_rig("paper")
 N = RIG.n

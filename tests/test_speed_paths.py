@@ -12,9 +12,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from cablescaffold import control, dynamics, kinematics, sim
-from cablescaffold.rig import load_rig
-from cablescaffold.scenario import load_scenario
+from cablescaffold import control, kinematics, sim
+from cablescaffold.model.rig import load_rig
+from cablescaffold.sim import integrator, loop, metrics
+from cablescaffold.sim import plant as dynamics
+from cablescaffold.sim.scenario import load_scenario
 
 RIG = load_rig("paper")
 
@@ -61,9 +63,9 @@ def test_derivative_then_rk4_finish_is_rk4_step():
     a, b = X0.copy(), X0.copy()
     Ta, Tb = np.empty(RIG.n), np.empty(RIG.n)
     for _ in range(20):
-        dynamics.rk4_step(a, V, 1e-3, *P, *work, Ta)
+        integrator.rk4_step(a, V, 1e-3, *P, *work, Ta)
         dynamics.derivative(b, V, *P, work[0], Tb)
-        dynamics.rk4_finish(b, V, 1e-3, P, *work, Tb)
+        integrator.rk4_finish(b, V, 1e-3, P, *work, Tb)
     np.testing.assert_array_equal(a, b)
     np.testing.assert_array_equal(Ta, Tb)
 
@@ -91,11 +93,11 @@ def test_one_compiled_loop_serves_every_controller():
     signature, seconds of compilation)."""
     sc = load_scenario("paper-test1").with_(duration=0.3)
     sim.simulate(sc)
-    before = set(sim._run_4.signatures)
+    before = set(loop._run_4.signatures)
     for c in control.CONTROLLERS:
         sim.simulate(sc.with_(controller=c))
         sim.simulate(load_scenario("paper-sim").with_(duration=0.3, controller=c))
-    assert set(sim._run_4.signatures) == before
+    assert set(loop._run_4.signatures) == before
 
 
 # The compiled reductions sum in order, numpy pairwise: the two agree to a few roundings of
@@ -107,15 +109,15 @@ def test_row_stats_are_numpys():
     rng = np.random.default_rng(4)
     a = rng.normal(0.0, 1e-3, (5, 11801))
     b = rng.normal(0.0, 1e-3, (5, 11801))
-    rms, amax, last = sim._stats(a, b)
+    rms, amax, last = metrics._stats(a, b)
     e = a - b
     np.testing.assert_allclose(rms, np.sqrt(np.mean(e**2, axis=1)), rtol=RTOL_SUM)
     np.testing.assert_array_equal(amax, np.max(np.abs(e), axis=1))
     np.testing.assert_array_equal(last, e[:, -1])
-    rms, amax, _ = sim._stats(a)
+    rms, amax, _ = metrics._stats(a)
     np.testing.assert_allclose(rms, np.sqrt(np.mean(a**2, axis=1)), rtol=RTOL_SUM)
     a[2, 7] = np.nan
-    assert np.isnan(sim._stats(a)[1][2])
+    assert np.isnan(metrics._stats(a)[1][2])
 
 
 @pytest.mark.parametrize("w", [2, 5, 40, 200])
@@ -125,7 +127,7 @@ def test_moving_mean_matches_a_convolution(w):
     pad = np.pad(x, ((w // 2, w - 1 - w // 2), (0, 0)), mode="edge")
     conv = np.stack([np.convolve(pad[:, i], np.ones(w) / w, mode="valid")
                      for i in range(x.shape[1])], -1)
-    got = sim._moving_mean(x, w)
+    got = metrics._moving_mean(x, w)
     assert got.shape == x.shape
     np.testing.assert_allclose(got, conv, rtol=0, atol=1e-15)
 

@@ -15,8 +15,8 @@ from scipy.optimize import linprog
 
 from cablescaffold import statics as S
 from cablescaffold.errors import InputError
-from cablescaffold.kinematics import structure_matrix
-from cablescaffold.rig import _preset_text, load_rig, rig_from_dict
+from cablescaffold.model.kinematics import structure_matrix
+from cablescaffold.model.rig import _preset_text, load_rig, rig_from_dict
 
 RIG = load_rig("paper")
 LO, HI = RIG.t_min, RIG.t_max

@@ -24,8 +24,8 @@ from hypothesis import strategies as st
 from numpy.testing import assert_allclose
 
 from cablescaffold.errors import TrajectoryError
-from cablescaffold.kinematics import platform_corners
-from cablescaffold.rig import load_rig
+from cablescaffold.model.kinematics import platform_corners
+from cablescaffold.model.rig import load_rig
 from cablescaffold.trajectory import (
     ArcTrajectory,
     LineTrajectory,

@@ -8,10 +8,10 @@ from typer.testing import CliRunner
 
 from cablescaffold.cli import app
 from cablescaffold.errors import InfeasibleMotionError, InputError
-from cablescaffold.kinematics import platform_corners
-from cablescaffold.rig import load_rig
-from cablescaffold.statics import REASONS, tensions
-from cablescaffold.workspace import (
+from cablescaffold.model.kinematics import platform_corners
+from cablescaffold.model.rig import load_rig
+from cablescaffold.model.statics import REASONS, tensions
+from cablescaffold.model.workspace import (
     OUTSIDE_FRAME,
     check_poses,
     evaluate_poses,

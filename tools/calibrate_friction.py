@@ -18,9 +18,9 @@ import math
 from scipy.optimize import minimize_scalar
 
 from cablescaffold import simulate
-from cablescaffold.paper import PAPER_TABLES, paper_table
-from cablescaffold.rig import load_rig, rig_from_dict, rig_to_dict
-from cablescaffold.scenario import load_scenario, scenario_from_dict
+from cablescaffold.model.rig import load_rig, rig_from_dict, rig_to_dict
+from cablescaffold.sim.scenario import load_scenario, scenario_from_dict
+from cablescaffold.viz.paper import PAPER_TABLES, paper_table
 
 SCENARIOS = ("paper-test1", "paper-test2")
 PRIOR = 0.1  # N*m, the value chosen from the motor's physics before calibration

@@ -33,7 +33,7 @@ from concurrent.futures.process import BrokenProcessPool
 from pathlib import Path
 
 from .errors import InfeasibleMotionError, InputError, ScenarioError, SimulationDiverged
-from .scenario import Scenario, load_scenario, scenario_from_dict
+from .sim.scenario import Scenario, load_scenario, scenario_from_dict
 
 __all__ = ["run_batch", "sweep", "shutdown", "BatchError"]
 

@@ -56,7 +56,7 @@ def _number(text: str, name: str) -> float:
 
 
 def _load(rig: str):
-    from .rig import load_rig
+    from .model.rig import load_rig
 
     return load_rig(rig)
 
@@ -80,7 +80,7 @@ def ik(
     as_json: JsonOpt = False,
 ) -> None:
     """Cable lengths for a pose (inverse kinematics)."""
-    from .kinematics import cable_lengths, inside_frame
+    from .model.kinematics import cable_lengths, inside_frame
 
     r = _load(rig)
     pose = _pose_args(x, y, theta, deg)
@@ -110,7 +110,7 @@ def fk(
     as_json: JsonOpt = False,
 ) -> None:
     """Pose from cable lengths (forward kinematics, least squares over all given)."""
-    from .kinematics import forward_kinematics
+    from .model.kinematics import forward_kinematics
 
     r = _load(rig)
     vals = [_number(v, f"L{i}") for i, v in enumerate(lengths, start=1)]
@@ -155,9 +155,9 @@ def tensions(
     as_json: JsonOpt = False,
 ) -> None:
     """Cable tensions holding the platform still under gravity."""
-    from .kinematics import cable_lengths
-    from .statics import METHODS
-    from .workspace import evaluate_poses
+    from .model.kinematics import cable_lengths
+    from .model.statics import METHODS
+    from .model.workspace import evaluate_poses
 
     if method not in ("min", "mid"):
         if method in METHODS:
@@ -165,7 +165,7 @@ def tensions(
         raise UsageError(f"--method: must be min or mid, got {method!r}")
     r = _load(rig)
     pose = _pose_args(x, y, theta, deg)
-    from .statics import tensions as solve
+    from .model.statics import tensions as solve
 
     res = solve(r, pose, method=method)
     ev = evaluate_poses(r, pose)
@@ -221,12 +221,12 @@ def workspace(
         raise UsageError(f"--out: folder '{out.parent}' does not exist")
     if th_max is not None and th_max < th:
         raise UsageError("--theta-max: must not be below --theta")
-    from .workspace import workspace_map
+    from .model.workspace import workspace_map
 
     r = _load(rig)
     wmap = (workspace_map(r, theta=th, resolution=resolution) if th_max is None
             else workspace_map(r, theta_range=(th, th_max), resolution=resolution))
-    from .plots import plot_workspace, save_figure
+    from .viz.plots import plot_workspace, save_figure
 
     fig = plot_workspace(wmap)
     save_figure(fig, out)
@@ -256,13 +256,13 @@ def simulate(
     as_json: JsonOpt = False,
 ) -> None:
     """Run a closed-loop simulation and write its time series, metrics and figures."""
-    from .scenario import load_scenario
+    from .sim.scenario import load_scenario
 
     sc = load_scenario(scenario)
     if rig is not None:
         from dataclasses import replace
 
-        from .scenario import scenario_from_dict
+        from .sim.scenario import scenario_from_dict
 
         sc = scenario_from_dict(sc.to_dict(), rig=_load(rig), source=sc.source)
         sc = replace(sc, name=sc.name)
@@ -274,12 +274,12 @@ def simulate(
     paths = res.write(out)
     written = [paths["timeseries"], paths["metrics"]]
     if figures:
-        from .plots import write_figures
+        from .viz.plots import write_figures
 
         written += write_figures(res, out)
     anim = None
     if animate:
-        from .animate import animate as make_animation
+        from .viz.animate import animate as make_animation
 
         anim = make_animation(res, out / "animation.gif")
         written += anim.paths
@@ -316,7 +316,7 @@ def _with_progress(fn, simulated: float):
 @app.command()
 def paper(as_json: JsonOpt = False) -> None:
     """Run the paper's three scenarios and print its Tables 2-4 beside ours."""
-    from .paper import format_tables, paper_tables
+    from .viz.paper import format_tables, paper_tables
 
     tables = paper_tables()
     if as_json:
@@ -334,7 +334,7 @@ def report(
     """Write an HTML report: the paper's tables beside ours, every figure, the rig's sources."""
     import time
 
-    from .report import write_report
+    from .viz.report import write_report
 
     if out.exists() and not out.is_dir():
         raise UsageError(f"--out: '{out}' exists and is not a folder")
@@ -353,7 +353,7 @@ def rig_show(
     as_json: JsonOpt = False,
 ) -> None:
     """Print a rig readably, or as a rig file to start your own from."""
-    from .rig import SCHEMA, rig_to_dict, rig_to_toml
+    from .model.rig import SCHEMA, rig_to_dict, rig_to_toml
 
     r = _load(name)
     if toml:

@@ -21,7 +21,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .errors import KinematicsError
+from ..errors import KinematicsError
 from .rig import Rig
 
 __all__ = [
@@ -253,7 +253,7 @@ def lengths_and_rates(rig: Rig, poses, velocities=None):
     rates : ndarray, shape (..., n), m/s
         Only when ``velocities`` is given.
     """
-    from ._kernels import lengths_rates_batch
+    from .kernels import lengths_rates_batch
 
     p = _poses(poses)
     batch = p.shape[:-1]

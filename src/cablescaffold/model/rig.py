@@ -38,7 +38,7 @@ from typing import Any
 
 import numpy as np
 
-from .errors import RigError
+from ..errors import RigError
 
 __all__ = [
     "Rig",
@@ -328,7 +328,7 @@ for _sec, _fields in SCHEMA.items():
 
 def preset_names() -> list[str]:
     """Names of the built-in rig presets."""
-    files = resources.files("cablescaffold").joinpath("presets")
+    files = resources.files("cablescaffold.model").joinpath("presets")
     return sorted(p.name[:-5] for p in files.iterdir() if p.name.endswith(".toml"))
 
 
@@ -336,7 +336,7 @@ _PRESETS: dict[str, Rig] = {}  # preset name -> validated rig (see load_rig)
 
 
 def _preset_text(name: str) -> str:
-    return resources.files("cablescaffold").joinpath("presets", f"{name}.toml").read_text()
+    return resources.files("cablescaffold.model").joinpath("presets", f"{name}.toml").read_text()
 
 
 def load_rig(source: str | Path | Rig = "paper") -> Rig:

@@ -24,8 +24,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ._kernels import NULL_RTOL, TENSION_TOL
-from .errors import InputError
+from ..errors import InputError
+from .kernels import NULL_RTOL, TENSION_TOL
 from .kinematics import structure_matrix
 from .rig import Rig
 
@@ -207,7 +207,7 @@ def feasibility4(rig: Rig, pose, wrench) -> tuple[np.ndarray, ...]:
     margin : ndarray, shape (...), N
         As the fields of :func:`tensions` (the same kernel, minimum-tension method).
     """
-    from ._kernels import tensions4_batch
+    from .kernels import tensions4_batch
 
     lo, hi = _bounds(rig, None, None)
     batch, P, Wr = _flat4(pose, w=np.asarray(wrench, float))
@@ -225,7 +225,7 @@ def feasibility4(rig: Rig, pose, wrench) -> tuple[np.ndarray, ...]:
 
 def _tensions4(rig, pose, w, lo, hi, method, prev) -> TensionResult:
     """Exact null-space solution for n = 4 (compiled per-pose kernel, any batch shape)."""
-    from ._kernels import METHOD_CODES, tensions4_batch
+    from .kernels import METHOD_CODES, tensions4_batch
 
     batch, P, Wr = _flat4(pose, w)
     N = P.shape[0]

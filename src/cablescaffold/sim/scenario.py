@@ -46,9 +46,9 @@ from importlib import resources
 from pathlib import Path
 from typing import Any
 
-from .control import DEFAULT_TENSION_SET
-from .errors import ScenarioError, TrajectoryError
-from .rig import Rig, load_rig
+from ..control import DEFAULT_TENSION_SET
+from ..errors import ScenarioError, TrajectoryError
+from ..model.rig import Rig, load_rig
 
 __all__ = ["Scenario", "load_scenario", "scenario_names", "scenario_from_dict"]
 
@@ -140,7 +140,7 @@ DEFAULT_SETTLE = 0.5  # s simulated after the trajectory ends
 
 def scenario_names() -> list[str]:
     """Names of the built-in scenarios."""
-    files = resources.files("cablescaffold").joinpath("scenarios")
+    files = resources.files("cablescaffold.sim").joinpath("scenarios")
     return sorted(p.name[:-5] for p in files.iterdir() if p.name.endswith(".toml"))
 
 
@@ -167,7 +167,7 @@ def load_scenario(source: str | Path | Scenario) -> Scenario:
         # caller gets its own copy of the mutable parts (the rig and trajectory are immutable)
         sc = _BUILTIN.get(source)
         if sc is None:
-            text = resources.files("cablescaffold").joinpath("scenarios", f"{source}.toml")\
+            text = resources.files("cablescaffold.sim").joinpath("scenarios", f"{source}.toml")\
                 .read_text()
             sc = _BUILTIN[source] = _parse(text, source, None)
         return replace(sc, trajectory_spec=copy.deepcopy(sc.trajectory_spec),
@@ -209,7 +209,7 @@ def _num(name: str, v: Any, positive: bool = False, nonneg: bool = False) -> flo
 
 
 def _build_trajectory(spec: dict, rig: Rig):
-    from . import trajectory as tr
+    from .. import trajectory as tr
 
     if not isinstance(spec, dict):
         raise ScenarioError("trajectory: expected a table", "trajectory")
@@ -305,7 +305,7 @@ def scenario_from_dict(data: dict, rig: Rig | None = None, source: str = "",
             else:
                 v = _num(name, v)
             vals["controller" if (sec, k) == ("controller", "type") else k] = v
-    from .control import CONTROLLERS, GAIN_UNITS
+    from ..control import CONTROLLERS, GAIN_UNITS
 
     if vals.get("controller", "pi") not in CONTROLLERS:
         raise ScenarioError(f"controller.type: must be one of {', '.join(CONTROLLERS)}, got "

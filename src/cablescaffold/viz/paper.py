@@ -106,7 +106,7 @@ def paper_tables(progress=None) -> dict:
     dict
         ``name -> {"title", "rows": [TableRow], "metrics", "status"}``.
     """
-    from .sim import simulate
+    from ..sim.run import simulate
 
     out = {}
     for name, spec in PAPER_TABLES.items():

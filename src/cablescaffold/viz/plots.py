@@ -263,7 +263,7 @@ def figure_reference(result):
     -------
     matplotlib.figure.Figure
     """
-    from .kinematics import length_rates
+    from ..model.kinematics import length_rates
 
     rig = result.rig
     t = result.t
@@ -321,7 +321,7 @@ def _path_panel(ax, result) -> None:
     ax.plot(pa[:, 0], pa[:, 1], **_ACT, label="actual", zorder=2)
     ax.plot(*pr[0, :2], "o", color="0.15", ms=5, label="start")
     ax.plot(*pr[-1, :2], "*", color="0.15", ms=9, label="goal")
-    from .kinematics import platform_corners
+    from ..model.kinematics import platform_corners
 
     for k in (0, len(result.t) - 1):
         c = platform_corners(rig, pa[k])
@@ -505,7 +505,7 @@ def figure_tensions(result):
     -------
     matplotlib.figure.Figure
     """
-    from .sim import SLACK_TENSION
+    from ..sim.metrics import SLACK_TENSION
 
     t = result.t
     n = result.n
@@ -553,8 +553,8 @@ def draw_platform(ax, rig, pose, tensions=None, color="C3", label=None, cord_lab
 
     A cord whose tension is at or below the slack threshold is drawn dashed.
     """
-    from .kinematics import attachment_points, platform_corners
-    from .sim import SLACK_TENSION
+    from ..model.kinematics import attachment_points, platform_corners
+    from ..sim.metrics import SLACK_TENSION
 
     c = platform_corners(rig, pose)
     ax.fill(c[:, 0], c[:, 1], facecolor="white", edgecolor=color, lw=1.2, alpha=0.9,
@@ -585,7 +585,7 @@ def figure_workspace_path(result, instants: int = 5, resolution: int = 120):
     -------
     matplotlib.figure.Figure
     """
-    from .workspace import workspace_map
+    from ..model.workspace import workspace_map
 
     rig = result.rig
     th0, th1 = float(result.pose_ref[0, 2]), float(result.pose_ref[-1, 2])
@@ -636,7 +636,7 @@ def plot(result, kind: str = "tracking", **kwargs):
     -------
     matplotlib.figure.Figure
     """
-    from .errors import InputError
+    from ..errors import InputError
 
     k = _ALIASES.get(kind, kind)
     if k not in FIGURES:

@@ -125,8 +125,8 @@ def _scene(result, fps: float, dpi: int):
     n : int
         Number of frames.
     """
-    from .kinematics import attachment_points, platform_corners
-    from .sim import SLACK_TENSION
+    from ..model.kinematics import attachment_points, platform_corners
+    from ..sim.metrics import SLACK_TENSION
 
     rig = result.rig
     idx = _frames(result, fps)
@@ -216,7 +216,7 @@ def animate(result, out: str | Path, fps: float = FPS, dpi: int = DPI,
     -------
     AnimationResult
     """
-    from .errors import InputError
+    from ..errors import InputError
 
     out = Path(out)
     if out.suffix.lower() != ".gif":

@@ -12,7 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .errors import InfeasibleMotionError, InputError
+from ..errors import InfeasibleMotionError, InputError
 from .kinematics import inside_frame
 from .rig import Rig
 from .statics import REASONS, feasibility4, gravity_wrench, tensions

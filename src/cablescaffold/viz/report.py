@@ -151,7 +151,7 @@ def _fmt_value(v) -> str:
 
 
 def _rig_html(rig) -> str:
-    from .rig import SCHEMA
+    from ..model.rig import SCHEMA
 
     rows = []
     counts = {"paper": 0, "assumption": 0, "derived": 0, "other": 0}
@@ -201,10 +201,10 @@ def build_report(tables: dict | None = None, progress=None) -> str:
     -------
     str
     """
-    from . import __version__
+    from .. import __version__
+    from ..model.workspace import workspace_map
     from .paper import paper_tables
     from .plots import FIGURES, figure_kinds, plot, plot_workspace
-    from .workspace import workspace_map
 
     say = progress or (lambda text: None)
     if tables is None:
@@ -271,7 +271,7 @@ def write_report(out: str | Path, tables: dict | None = None, progress=None) -> 
     """
     d = Path(out)
     if d.exists() and not d.is_dir():
-        from .errors import InputError
+        from ..errors import InputError
 
         raise InputError(f"out: '{d}' exists and is not a folder", "out")
     d.mkdir(parents=True, exist_ok=True)

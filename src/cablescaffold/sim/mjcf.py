@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .rig import GRAVITY, Rig
+from ..model.rig import GRAVITY, Rig
 
 __all__ = ["mjcf"]
 

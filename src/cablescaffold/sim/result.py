@@ -1,0 +1,122 @@
+"""The result of a closed-loop run: time series (time first, SI), figures and files."""
+
+from __future__ import annotations
+
+import csv
+import json
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from .scenario import Scenario
+
+__all__ = ["SimulationResult"]
+
+
+@dataclass
+class SimulationResult:
+    """Time series and figures of one closed-loop run (SI; time first).
+
+    Attributes
+    ----------
+    t : ndarray, shape (T,), s
+    pose, velocity, pose_ref, velocity_ref : ndarray, shape (T, 3)
+    lengths, lengths_ref : ndarray, shape (T, n), m
+        Geometric cable lengths (anchor to attachment) and their references.
+    tensions : ndarray, shape (T, n), N
+    q, qd : ndarray, shape (T, n), rad, rad/s
+        Pulley angles (positive = wound in) and rates.
+    voltage, current, duty : ndarray, shape (T, n), V, A, 1
+        Motor voltage applied over the period starting at t, motor current at t, PWM duty.
+    power_mech, power_elec : ndarray, shape (T, n), W
+        Motor shaft power at the pulley (N Kt i q') and electrical power (V i) per motor.
+    counts : ndarray, shape (T, n)
+        Encoder counts the controller saw.
+    metrics : dict
+    status : str
+        ``"ok"``, ``"forced"`` (ran although refused by the workspace check).
+    scenario : Scenario
+    feasibility : dict
+        Result of the workspace check (``ok``, first failure time/pose/reason).
+    """
+
+    t: np.ndarray
+    pose: np.ndarray
+    velocity: np.ndarray
+    pose_ref: np.ndarray
+    velocity_ref: np.ndarray
+    lengths: np.ndarray
+    lengths_ref: np.ndarray
+    tensions: np.ndarray
+    q: np.ndarray
+    qd: np.ndarray
+    voltage: np.ndarray
+    current: np.ndarray
+    duty: np.ndarray
+    power_mech: np.ndarray
+    power_elec: np.ndarray
+    counts: np.ndarray
+    scenario: Scenario
+    status: str = "ok"
+    feasibility: dict = field(default_factory=dict)
+    metrics: dict = field(default_factory=dict)
+
+    @property
+    def n(self) -> int:
+        """Number of cables."""
+        return self.lengths.shape[1]
+
+    @property
+    def rig(self):
+        """The rig simulated."""
+        return self.scenario.rig
+
+    def columns(self) -> dict:
+        """The time series as named 1-D columns (the CSV layout)."""
+        cols = {"t": self.t}
+        for j, k in enumerate(("x", "y", "theta")):
+            cols[k] = self.pose[:, j]
+        for j, k in enumerate(("vx", "vy", "omega")):
+            cols[k] = self.velocity[:, j]
+        for j, k in enumerate(("x_ref", "y_ref", "theta_ref")):
+            cols[k] = self.pose_ref[:, j]
+        for i in range(self.n):
+            s = i + 1
+            cols[f"l{s}"] = self.lengths[:, i]
+            cols[f"l{s}_ref"] = self.lengths_ref[:, i]
+            cols[f"tension{s}"] = self.tensions[:, i]
+            cols[f"voltage{s}"] = self.voltage[:, i]
+            cols[f"current{s}"] = self.current[:, i]
+            cols[f"q{s}"] = self.q[:, i]
+            cols[f"power{s}"] = self.power_mech[:, i]
+        return cols
+
+    def to_csv(self, path: str | Path) -> Path:
+        """Write the time series as CSV: a header of bare column names, SI values."""
+        p = Path(path)
+        cols = self.columns()
+        names = list(cols)
+        data = np.column_stack([cols[k] for k in names])
+        with p.open("w", newline="") as f:
+            w = csv.writer(f)
+            w.writerow(names)
+            for row in data:
+                w.writerow([repr(float(v)) for v in row])
+        return p
+
+    def write(self, out: str | Path) -> dict:
+        """Write ``timeseries.csv`` and ``metrics.json`` into folder ``out`` (created).
+
+        Returns
+        -------
+        dict
+            ``{"timeseries": path, "metrics": path}``.
+        """
+        d = Path(out)
+        d.mkdir(parents=True, exist_ok=True)
+        csv_path = self.to_csv(d / "timeseries.csv")
+        m_path = d / "metrics.json"
+        m_path.write_text(json.dumps(self.metrics, indent=2))
+        return {"timeseries": csv_path, "metrics": m_path}
+

@@ -1,0 +1,178 @@
+"""Closed-loop simulation: scenario -> :class:`SimulationResult`.
+
+The loop runs at the control rate: sample the sensors (encoder counts, currents), run the
+controller (:func:`cablescaffold.control.controller_step`), hold the PWM duties (zero-order
+hold) while the plant (:func:`cablescaffold.dynamics.rk4_step`) takes ``rate * step``
+Runge-Kutta steps. The whole loop is compiled; it calls the same kernels as the Python
+objects ``CordController`` and ``Plant``.
+
+Before running, the planned motion is checked against the workspace (tensions within bounds
+all along, inertial wrench included): an infeasible motion is refused with its first failing
+time and pose, unless ``force=True``, in which case it runs and the result is flagged.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+
+import numpy as np
+
+from ..control import CordController, plan
+from ..errors import InfeasibleMotionError, SimulationDiverged
+from ..model.kinematics import lengths_and_rates
+from ..model.rig import GRAVITY
+from .loop import _run, _run_4
+from .metrics import compute_metrics
+from .plant import initial_state, plant_params, state_size
+from .result import SimulationResult
+from .scenario import Scenario, load_scenario
+
+__all__ = ["simulate", "check_motion"]
+
+
+def check_motion(scenario: Scenario, reference) -> dict:
+    """Workspace check of a planned motion (gravity + inertial wrench at every sample).
+
+    Returns
+    -------
+    dict
+        ``ok`` (bool) and, when not ok, ``time`` (s), ``pose`` (m, m, rad), ``reason``.
+    """
+    from ..model.workspace import evaluate_poses
+
+    rig = scenario.rig
+    acc = reference.acceleration
+    w = np.empty(acc.shape)  # (-m a_x, -m a_y - m g, -I alpha), column by column
+    np.multiply(-rig.mass, acc[:, 0], out=w[:, 0])
+    np.subtract(-rig.mass * acc[:, 1], rig.mass * GRAVITY, out=w[:, 1])
+    np.multiply(-rig.inertia, acc[:, 2], out=w[:, 2])
+    ev = evaluate_poses(rig, reference.pose, w, details=False)
+    k = ev.first_failure
+    out: dict = {"ok": k is None,
+                 "wrench_closure_all_along": bool(np.all(ev.wrench_closure)),
+                 "min_margin": float(np.min(ev.margin))}
+    if not np.all(ev.wrench_closure):
+        j = int(np.flatnonzero(~ev.wrench_closure)[0])
+        out["leaves_wrench_closure_at"] = float(reference.t[j])
+    if k is not None:
+        out |= {"time": float(reference.t[k]), "pose": reference.pose[k].tolist(),
+                "reason": ev.why(k)}
+    return out
+
+
+def simulate(scenario="paper-sim", force: bool = False, progress=None,
+             timings: dict | None = None) -> SimulationResult:
+    """Run a closed-loop simulation.
+
+    Parameters
+    ----------
+    scenario : str or Path or Scenario
+        Built-in name (``"paper-sim"``, ``"paper-test1"``, ``"paper-test2"``), a scenario TOML
+        file, or a :class:`~cablescaffold.scenario.Scenario`.
+    force : bool
+        Run a motion that the workspace check refuses (the result is flagged ``"forced"``).
+    progress : callable, optional
+        Called as ``progress(fraction)`` a few times during the run.
+    timings : dict, optional
+        Filled with the wall time of each stage, s: ``load``, ``plan``, ``check`` (workspace),
+        ``setup`` (controller, plant, logs), ``loop`` (the compiled closed loop), ``post``
+        (result arrays) and ``metrics`` (for benchmarks).
+
+    Returns
+    -------
+    SimulationResult
+
+    Raises
+    ------
+    InfeasibleMotionError
+        The motion cannot be held somewhere (first time, pose and reason), unless ``force``.
+    SimulationDiverged
+        Non-finite or runaway state; names the time.
+    """
+    clock = [time.perf_counter()]
+
+    def stage(name):
+        if timings is not None:
+            clock.append(time.perf_counter())
+            timings[name] = clock[-1] - clock[-2]
+
+    sc = load_scenario(scenario)
+    rig = sc.rig
+    n = rig.n
+    stage("load")
+    ref = plan(rig, sc.trajectory, sc.rate, duration=sc.duration, controller=sc.controller,
+               tension_set=sc.tension_set, pretension=sc.pretension)
+    stage("plan")
+    feas = check_motion(sc, ref)
+    stage("check")
+    status = "ok"
+    if not feas["ok"]:
+        if not force:
+            p = feas["pose"]
+            raise InfeasibleMotionError(
+                f"scenario '{sc.name}': the motion cannot be held at t = {feas['time']:.3f} s, "
+                f"pose ({p[0]:.4f} m, {p[1]:.4f} m, {p[2]:.4f} rad): {feas['reason']} "
+                "(use --force to run it anyway)",
+                time=feas["time"], pose=p, reason=feas["reason"],
+            )
+        status = "forced"
+    ctrl = CordController(rig, ref, sc.rate, sc.kp, sc.ki, sc.gain_units,
+                          pwm_levels=None if sc.pwm else 0)
+    X0, l0z = initial_state(rig, ref.pose[0], ref.initial_tensions)
+    params = plant_params(rig, l0z)
+    dt = 1.0 / sc.rate
+    # never a longer step than asked for (rounding to nearest could give up to 1.5x)
+    sub = max(1, math.ceil(dt / sc.step * (1.0 - 1e-9)))
+    h = dt / sub
+    K = ref.t.size - 1
+    if sc.current_noise > 0:
+        noise = np.random.default_rng(sc.seed).normal(0.0, sc.current_noise, (K + 1, n))
+    else:
+        noise = np.zeros((1, n))
+    m = state_size(n)
+    # every entry is written by _run, but the duty over the period after the last sample
+    log_X = np.empty((m, K + 1))
+    log_T = np.empty((n, K + 1))
+    log_duty = np.empty((n, K + 1))
+    log_duty[:, K] = 0.0
+    log_counts = np.empty((n, K + 1))
+    X = X0.copy()
+    P = params.as_tuple()
+    C = ctrl.kernel_args()
+    quantize = sc.encoder == "quantized"
+    if progress is not None:
+        progress(0.0)
+    stage("setup")
+    run = _run_4 if m == 18 else _run
+    code, kf = run(X, P, C, K, sub, h, quantize, ctrl.cpr, noise, float(sc.current_resolution),
+                    ctrl.vmax, n, log_X, log_T, log_duty, log_counts)
+    stage("loop")
+    if progress is not None:
+        progress(1.0)
+    if code != 0:
+        raise SimulationDiverged(
+            f"scenario '{sc.name}': the simulation diverged at t = {kf * dt:.4f} s "
+            "(non-finite or runaway state); try a smaller plant.step", time=kf * dt)
+    t = ref.t
+    # (T, ...) views of the signal-major logs (time first, as everywhere; each column
+    # contiguous)
+    pose = log_X[:3].T
+    vel = log_X[3:6].T
+    q = log_X[6:6 + n].T
+    qd = log_X[6 + n:6 + 2 * n].T
+    cur = log_X[6 + 2 * n:].T
+    volt = log_duty.T * ctrl.vmax
+    pm = rig.gear_ratio * rig.torque_constant * cur * qd
+    pe = volt * cur
+    res = SimulationResult(
+        t=t, pose=pose, velocity=vel, pose_ref=ref.pose, velocity_ref=ref.velocity,
+        lengths=lengths_and_rates(rig, pose), lengths_ref=ref.lengths, tensions=log_T.T, q=q,
+        qd=qd, voltage=volt, current=cur, duty=log_duty.T, power_mech=pm, power_elec=pe,
+        counts=log_counts.T, scenario=sc, status=status, feasibility=feas,
+    )
+    stage("post")
+    res.metrics = compute_metrics(res)
+    stage("metrics")
+    return res
+
