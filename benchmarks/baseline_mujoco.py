@@ -19,6 +19,7 @@ import mujoco
 import numpy as np
 from baseline_scipy import PI, rms_errors, setup
 
+from cablescaffold.packs import STATE
 from cablescaffold.sim.mjcf import mjcf
 from cablescaffold.sim.plant import STICK_TIME
 
@@ -60,9 +61,10 @@ def run(name: str = "paper-sim") -> dict:
     sub = max(1, round(dt / sc.step))
     model = mujoco.MjModel.from_xml_string(mjcf(rig, l0z, dt / sub, motors=True))
     data = mujoco.MjData(model)
-    data.qpos[:] = X0[:3]
+    data.qpos[:] = X0[STATE.slice("pose", n)]
     mujoco.mj_forward(model, data)
-    winches = Winches(rig, X0[6:6 + n], X0[6 + n:6 + 2 * n], X0[6 + 2 * n:])
+    S = STATE.view(X0, n)
+    winches = Winches(rig, S.q, S.qd, S.current)
     EA, cA, r = rig.stiffness, rig.damping, rig.pulley_radius
     ctrl = PI(rig, sc, ref)
     K = ref.t.size - 1

@@ -19,6 +19,7 @@ from scipy.integrate import solve_ivp
 from cablescaffold.control import convert_gains, plan
 from cablescaffold.model.kinematics import cable_lengths
 from cablescaffold.model.rig import GRAVITY
+from cablescaffold.packs import STATE
 from cablescaffold.sim.plant import STICK_TIME, initial_state
 from cablescaffold.sim.scenario import load_scenario
 
@@ -37,10 +38,12 @@ def make_rhs(rig, l0_zero):
     Kt, Ke = rig.torque_constant, rig.back_emf_constant
     w_stick = tau0 * STICK_TIME / J
     m, inertia = rig.mass, rig.inertia
+    IQ, IQD, II = (STATE.slice(k, n) for k in ("q", "qd", "current"))
+    PLATFORM = slice(0, len(STATE.platform))
 
     def rhs(t, X, V):
-        x, y, th, vx, vy, om = X[:6]
-        q, qd, cur = X[6:6 + n], X[6 + n:6 + 2 * n], X[6 + 2 * n:]
+        x, y, th, vx, vy, om = X[PLATFORM]
+        q, qd, cur = X[IQ], X[IQD], X[II]
         c, s = math.cos(th), math.sin(th)
         ox = c * px - s * py
         oy = s * px + c * py
@@ -58,13 +61,11 @@ def make_rhs(rig, l0_zero):
         tf = np.where(stick, np.clip(-tau - J * qd / STICK_TIME, -tau0, tau0),
                       -tau0 * np.sign(qd))
         dX = np.empty_like(X)
-        dX[0], dX[1], dX[2] = vx, vy, om
-        dX[3] = np.sum(T * ux) / m
-        dX[4] = (np.sum(T * uy) - m * GRAVITY) / m
-        dX[5] = np.sum(T * (ox * uy - oy * ux)) / inertia
-        dX[6:6 + n] = qd
-        dX[6 + n:6 + 2 * n] = (tau + tf) / J
-        dX[6 + 2 * n:] = (V - R * cur - Ke * N * qd) / L
+        dX[PLATFORM] = (vx, vy, om, np.sum(T * ux) / m, (np.sum(T * uy) - m * GRAVITY) / m,
+                        np.sum(T * (ox * uy - oy * ux)) / inertia)
+        dX[IQ] = qd
+        dX[IQD] = (tau + tf) / J
+        dX[II] = (V - R * cur - Ke * N * qd) / L
         return dX
 
     return rhs
@@ -126,12 +127,12 @@ def run(name: str = "paper-sim") -> dict:
         log[k] = X
         if k == K:
             break
-        V = ctrl.update(k, X[6:6 + n])
+        V = ctrl.update(k, X[STATE.slice("q", n)])
         sol = solve_ivp(rhs, (k * dt, (k + 1) * dt), X, method="RK45", rtol=RTOL, atol=ATOL,
                         args=(V,))
         evaluations += sol.nfev
         X = sol.y[:, -1]
-    pose = log[:, :3]
+    pose = log[:, STATE.slice("pose", n)]
     return {"rms_error": rms_errors(rig, ref, pose), "evaluations": evaluations, "periods": K,
             "pose": pose}
 

@@ -27,14 +27,19 @@ import pytest
 from cablescaffold.model import kinematics as kin
 from cablescaffold.model.rig import GRAVITY, load_rig
 from cablescaffold.model.statics import tensions as distribute
+from cablescaffold.packs import STATE
 from cablescaffold.sim import plant as dy
 from cablescaffold.sim.integrator import Plant
 
+from .physics import rig_variant
+
 RIG = load_rig("paper")
 N = RIG.n
-IQ = slice(6, 6 + N)  # pulley angles
-IQD = slice(6 + N, 6 + 2 * N)  # pulley rates
-II = slice(6 + 2 * N, 6 + 3 * N)  # motor currents
+POSE = STATE.slice("pose", N)  # x, y, theta
+VEL = STATE.slice("velocity", N)  # vx, vy, omega
+IQ = STATE.slice("q", N)  # pulley angles
+IQD = STATE.slice("qd", N)  # pulley rates
+II = STATE.slice("current", N)  # motor currents
 R_PULLEY = float(RIG.pulley_radius[0])
 # One encoder count of the paper rig, in radians of the pulley: 2 pi / (400 * 20) = 7.9e-4.
 COUNT_RAD = float(1.0 / RIG.counts_per_radian[0])
@@ -53,7 +58,7 @@ def tensions_at(plant: Plant, V=None) -> np.ndarray:
     V = np.zeros(N) if V is None else np.asarray(V, float)
     dX = np.empty_like(plant.X)
     T = np.empty(N)
-    dy.derivative(plant.X, np.ascontiguousarray(V), *plant.params.as_tuple(), dX, T)
+    dy.derivative(plant.X, np.ascontiguousarray(V), plant.params, dX, T)
     return T
 
 
@@ -109,16 +114,17 @@ HOLD_POSES = {
 def test_static_hold_stays_at_statics_solution(pose, friction):
     X0, l0z, T_stat = equilibrium(pose)
     # frictionless: the hold is the equilibrium itself, not dry friction masking an imbalance
-    plant = Plant(RIG, X0, l0z, h=1e-4, overrides=None if friction else {"tau0": 0.0})
+    rig = RIG if friction else rig_variant(RIG, tau0=0.0)
+    plant = Plant(rig, X0, l0z, h=1e-4)
     plant.step(holding_voltage(X0), 1.0)
     # The initial state is exact up to the rounding of l0 = l / (1 + T/EA) (1e-16 of 0.4 m):
     # a residual force EA/l0 * 4e-17 m ~ 1e-13 N moves 0.1 kg by < 1e-12 m in 1 s; 1e-9 m
     # leaves three orders of magnitude.
-    assert np.max(np.abs(plant.X[:2] - pose[:2])) < 1e-9
+    assert np.max(np.abs(plant.X[POSE][:2] - pose[:2])) < 1e-9
     # same argument for the angle: residual moment 1e-14 N m on 2.6e-4 kg m^2 over 1 s
-    assert abs(plant.X[2] - pose[2]) < 1e-9
+    assert abs(plant.X[STATE.start('theta', N)] - pose[2]) < 1e-9
     # platform and winches at rest: a residual acceleration ~1e-12 integrates to ~1e-12 m/s
-    assert np.max(np.abs(plant.X[3:6])) < 1e-9
+    assert np.max(np.abs(plant.X[VEL])) < 1e-9
     assert np.max(np.abs(plant.X[IQD])) < 1e-9
     # winches held: 1e-9 rad is 1e-6 of an encoder count
     assert np.max(np.abs(plant.X[IQ])) < 1e-9
@@ -126,7 +132,7 @@ def test_static_hold_stays_at_statics_solution(pose, friction):
     # (1e-16 relative of l, times EA / l0 * l ~ 1e3 N -> 1e-13 N); 1e-9 N is generous
     assert np.max(np.abs(plant.tensions - T_stat)) < 1e-9
     # and they balance gravity: W t + w = 0 (same rounding argument)
-    W = kin.structure_matrix(RIG, plant.X[:3])
+    W = kin.structure_matrix(RIG, plant.X[POSE])
     assert np.max(np.abs(W @ plant.tensions + RIG.weight)) < 1e-9
 
 
@@ -149,9 +155,9 @@ NEWTON_CASES = {
 def test_newton_momentum_balance_from_logged_tensions(pose, t_min, dp, slack):
     h = 1e-5
     X0, l0z, _ = equilibrium(pose, t_min)
-    X0[:3] += dp
+    X0[POSE] += dp
     # tau0 = 1000 N m: the stick band of the friction model holds each pulley at q' = 0
-    plant = Plant(RIG, X0, l0z, h=h, overrides={"tau0": 1e3})
+    plant = Plant(rig_variant(RIG, tau0=1e3), X0, l0z, h=h)
     t, X, T = run_logged(plant, holding_voltage(X0), h, 0.2)
     # winches locked: q' obeys q'' = -q'/STICK_TIME from 0, so q stays exactly 0
     assert np.max(np.abs(X[:, IQ])) < 1e-12
@@ -159,14 +165,15 @@ def test_newton_momentum_balance_from_logged_tensions(pose, t_min, dp, slack):
         assert np.min(T) == 0.0
     else:
         assert np.min(T) > 0.5
-    poses = X[:, :3]
+    poses = X[:, POSE]
     u = kin.unit_vectors(RIG, poses)  # (K, n, 2), attachment -> anchor
     force = np.einsum("kni,kn->ki", u, T)
     force[:, 1] -= RIG.mass * GRAVITY
     moment = kin.structure_matrix(RIG, poses)[:, 2, :]  # (K, n): (R c) x u per newton
     torque = np.sum(moment * T, axis=-1)
     F = np.column_stack([force, torque])  # (K, 3): fx, fy, mz
-    momentum = np.column_stack([RIG.mass * X[:, 3], RIG.mass * X[:, 4], RIG.inertia * X[:, 5]])
+    V_ = STATE.view(X, N)
+    momentum = np.column_stack([RIG.mass * V_.vx, RIG.mass * V_.vy, RIG.inertia * V_.omega])
     residual = np.max(np.abs(momentum - momentum[0] - cumtrapz(F, h)), axis=0)
     # trapezoid bound (module docstring): h/8 * sum|d2F| for smooth F, h/2 * sum|d2F| when
     # the cables' tension jumps on becoming taut. RK4's own error at h = 1e-5 on the fastest
@@ -201,19 +208,19 @@ RELEASE = ((0.30, 0.35, 0.0), (0.002, 0.001, 0.01))
 def released_run(h, duration, overrides, pose=RELEASE[0], dp=RELEASE[1], t_min=0.3):
     """Release from a perturbed pose with the motor circuit open: no current, V = 0."""
     X0, l0z, _ = equilibrium(pose, t_min)
-    X0[:3] += dp
+    X0[POSE] += dp
     X0[II] = 0.0  # no current, and with Ke = 0 and V = 0 none ever flows
-    plant = Plant(RIG, X0, l0z, h=h, overrides=overrides)
+    plant = Plant(rig_variant(RIG, **overrides), X0, l0z, h=h)
     t, X, T = run_logged(plant, np.zeros(N), h, duration)
     return plant, t, X, T
 
 
 def spool_power(plant, X):
     """``dE/dt`` of the spool model: ``-0.5 EA s^2 / l0^2 * dl0/dt`` summed over cables, W."""
-    p = plant.params.arrays
-    EA, r, l0z = p[2], p[4], p[13]
+    p = plant.params
+    EA, r, l0z = p.EA, p.r, p.l0_zero
     l0 = l0z - r * X[:, IQ]
-    s = np.maximum(kin.cable_lengths(RIG, X[:, :3]) - l0, 0.0)
+    s = np.maximum(kin.cable_lengths(RIG, X[:, POSE]) - l0, 0.0)
     dl0 = -r * X[:, IQD]
     return np.sum(-0.5 * EA * s**2 / l0**2 * dl0, axis=-1)
 
@@ -313,7 +320,7 @@ def sign_changes(x: np.ndarray) -> int:
 def test_friction_holds_under_load_below_tau0(h):
     """V = 0, no current, platform released 1 mm off: cable torques vary but stay < tau0."""
     X0, l0z, _ = equilibrium((0.30, 0.35, 0.0))
-    X0[:3] += (0.001, 0.0005, 0.005)
+    X0[POSE] += (0.001, 0.0005, 0.005)
     X0[II] = 0.0
     plant = Plant(RIG, X0, l0z, h=h)
     t, X, T = run_logged(plant, np.zeros(N), h, 1.0)
@@ -323,7 +330,7 @@ def test_friction_holds_under_load_below_tau0(h):
     # no creep: 1e-9 rad is 1e-6 of an encoder count (7.9e-4 rad)
     assert np.max(np.abs(X[:, IQ] - X[0, IQ])) < 1e-9
     # no chatter: the pulley rate never changes sign
-    assert max(sign_changes(X[:, 6 + N + i]) for i in range(N)) == 0
+    assert max(sign_changes(X[:, IQD][:, i]) for i in range(N)) == 0
 
 
 @pytest.mark.parametrize("h", [1e-4, 2e-4, 1e-3], ids=["h=0.1ms", "h=0.2ms", "h=1ms"])
@@ -374,7 +381,7 @@ def test_friction_breakaway_threshold(fraction, direction):
     V[0] = fraction * breakaway_voltage(T0[0], direction)
     plant = Plant(RIG, X0, l0z, h=1e-4)
     t, X, T = run_logged(plant, V, 1e-4, 0.3)
-    dq = X[-1, 6] - X[0, 6]
+    dq = X[-1, IQ][0] - X[0, IQ][0]
     if fraction < 1:
         # held: stall torque 10 % short of breaking away (current settles in L/R = 0.6 ms);
         # 1e-9 rad is 1e-6 of an encoder count
@@ -384,7 +391,7 @@ def test_friction_breakaway_threshold(fraction, direction):
         # cable tension has changed by 10 % of (T r + tau0) / r (~0.5 N: ~2e-4 m of cable)
         assert direction * dq > COUNT_RAD
     # the other winches (V = 0, load below tau0) do not move at all
-    assert np.max(np.abs(X[:, 7:6 + N])) < 1e-9
+    assert np.max(np.abs(X[:, IQ][:, 1:])) < 1e-9
 
 
 def test_friction_kinetic_regime_acceleration():
@@ -424,7 +431,7 @@ def test_motor_current_rises_with_time_constant_L_over_R(i0, h):
     V = np.array([5.0, -5.0, 12.0, 0.0])
     # locked rotor: J = 1e9 kg m^2, so q' < N Kt i t / J ~ 1e-11 rad/s and the back-EMF
     # N Ke q' < 1e-9 V, far below what is resolved here
-    plant = Plant(RIG, X0, l0z, h=h, overrides={"J": 1e9})
+    plant = Plant(rig_variant(RIG, J=1e9), X0, l0z, h=h)
     t, X, _ = run_logged(plant, V, h, 5e-3)
     R = RIG.resistance
     tau = RIG.inductance / R
@@ -438,7 +445,7 @@ def test_motor_current_rises_with_time_constant_L_over_R(i0, h):
     # the time constant itself: where (i - V/R) / (i0 - V/R) crosses 1/e, found by linear
     # interpolation between samples (error h^2/(8 tau) relative to tau: z^2/8), is L/R
     for j in np.flatnonzero(np.abs(i0 - V / R) > 0):
-        ratio = (X[:, 6 + 2 * N + j] - V[j] / R[j]) / (i0 - V[j] / R[j])
+        ratio = (X[:, II][:, j] - V[j] / R[j]) / (i0 - V[j] / R[j])
         k = int(np.argmax(ratio < math.exp(-1)))
         t_e = t[k - 1] + (ratio[k - 1] - math.exp(-1)) / (ratio[k - 1] - ratio[k]) * h
         assert abs(t_e - tau[j]) < tau[j] * (z[j] ** 2 / 4 + 1e-9)
@@ -450,22 +457,22 @@ def test_motor_current_rises_with_time_constant_L_over_R(i0, h):
 
 
 def state_tensions(X, l0z, overrides=None, V=None):
-    params = dy.plant_params(RIG, l0z, overrides)
+    params = dy.plant_params(rig_variant(RIG, **(overrides or {})), l0z)
     dX = np.empty_like(X)
     T = np.empty(N)
     V = np.zeros(N) if V is None else V
-    dy.derivative(X, np.ascontiguousarray(V, float), *params.as_tuple(), dX, T)
+    dy.derivative(X, np.ascontiguousarray(V, float), params, dX, T)
     return T, dX
 
 
 def test_unilateral_tension_is_hooke_when_stretched_and_zero_when_paid_out():
     X0, l0z, T0 = equilibrium((0.30, 0.35, 0.0))
-    l = kin.cable_lengths(RIG, X0[:3])
+    l = kin.cable_lengths(RIG, X0[POSE])
     EA = float(RIG.stiffness[0])
     # sweep cable 1 from 5 mm paid out to 1 mm wound in (at rest: no damping term)
     for dq in np.linspace(-0.2, 0.04, 49):
         X = X0.copy()
-        X[6] = dq
+        X[IQ.start] = dq  # cable 1
         T, _ = state_tensions(X, l0z)
         l0 = l0z[0] - R_PULLEY * dq
         s = l[0] - l0
@@ -483,13 +490,13 @@ def test_unilateral_tension_is_hooke_when_stretched_and_zero_when_paid_out():
 def test_unilateral_compression_never_pushes():
     """A barely taut cable shortening fast: stretch term + damping term < 0 -> zero, not a push."""
     X0, l0z, _ = equilibrium((0.30, 0.35, 0.0))
-    u1 = kin.unit_vectors(RIG, X0[:3])[0]
+    u1 = kin.unit_vectors(RIG, X0[POSE])[0]
     X = X0.copy()
-    l = kin.cable_lengths(RIG, X[:3])
+    l = kin.cable_lengths(RIG, X[POSE])
     # cable 1: stretch 1 um (elastic 2.5e-3 N), platform moving towards its anchor at 1 m/s
     # (damping c_A/l0 * dl/dt = -1.25 N)
-    X[6] = (l0z[0] - (l[0] - 1e-6)) / R_PULLEY
-    X[3:5] = u1 * 1.0
+    X[IQ.start] = (l0z[0] - (l[0] - 1e-6)) / R_PULLEY
+    X[VEL][:2] = u1 * 1.0
     T, dX = state_tensions(X, l0z)
     assert T[0] == 0.0
     # and the platform acceleration is that of the three other cables and gravity alone
@@ -498,16 +505,16 @@ def test_unilateral_compression_never_pushes():
     To, dXo = state_tensions(Xo, l0z)
     assert To[0] == 0.0
     # identical inputs to the same sums: equal to rounding (1e-12 of accelerations ~10 m/s^2)
-    assert np.max(np.abs(dX[3:6] - dXo[3:6])) < 1e-12 * max(1.0, np.max(np.abs(dX[3:6])))
+    assert np.max(np.abs(dX[VEL] - dXo[3:6])) < 1e-12 * max(1.0, np.max(np.abs(dX[VEL])))
 
 
 def test_all_cables_slack_is_free_fall():
     X0, l0z, _ = equilibrium((0.30, 0.35, 0.0))
     X = X0.copy()
     X[IQ] = -0.5  # every cable paid out by 12.5 mm
-    X[3:6] = (0.1, -0.2, 0.3)  # moving: damping must not act on slack cables either
+    X[VEL] = (0.1, -0.2, 0.3)  # moving: damping must not act on slack cables either
     T, dX = state_tensions(X, l0z)
     assert np.all(T == 0.0)
     # free fall: a = (0, -g), alpha = 0 (exact: no other force term in the sum)
-    assert dX[3] == 0.0 and dX[5] == 0.0
-    assert dX[4] == pytest.approx(-GRAVITY, rel=1e-15)
+    assert dX[STATE.start('vx', N)] == 0.0 and dX[STATE.start('omega', N)] == 0.0
+    assert dX[STATE.start('vy', N)] == pytest.approx(-GRAVITY, rel=1e-15)

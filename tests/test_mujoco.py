@@ -18,14 +18,18 @@ import pytest
 from cablescaffold.model import kinematics as kin
 from cablescaffold.model.rig import load_rig
 from cablescaffold.model.statics import tensions as distribute
+from cablescaffold.packs import STATE
 from cablescaffold.sim import plant as dy
 from cablescaffold.sim.integrator import Plant
 from cablescaffold.sim.mjcf import mjcf
+
+from .physics import rig_variant
 
 mujoco = pytest.importorskip("mujoco")
 
 RIG = load_rig("paper")
 N = RIG.n
+POSE = STATE.slice("pose", N)
 H = 1e-4  # s, both engines
 LOG = 10  # steps between logged samples (1 ms)
 DURATION = 1.0
@@ -45,23 +49,23 @@ def test_passive_dynamics_agree_with_mujoco(pose, t_min, dp):
     res = distribute(RIG, pose, t_min=[t_min] * N)
     assert bool(res.feasible)
     X0, l0 = dy.initial_state(RIG, pose, res.tensions)
-    X0[:3] += dp
+    X0[POSE] += dp
 
     model = mujoco.MjModel.from_xml_string(mjcf(RIG, l0, H))
     data = mujoco.MjData(model)
-    data.qpos[:] = X0[:3]
+    data.qpos[:] = X0[POSE]
     mujoco.mj_forward(model, data)
     # same geometry: MuJoCo's tendon lengths are our cable lengths (rounding of a sqrt)
-    assert np.max(np.abs(data.ten_length - kin.cable_lengths(RIG, X0[:3]))) < 1e-12
+    assert np.max(np.abs(data.ten_length - kin.cable_lengths(RIG, X0[POSE]))) < 1e-12
 
-    plant = Plant(RIG, X0, l0, h=H, overrides={"cA": 0.0, "J": 1e9, "tau0": 0.0})
-    V = RIG.resistance * X0[6 + 2 * N:]  # holds the initial currents (irrelevant at J = 1e9)
+    plant = Plant(rig_variant(RIG, cA=0.0, J=1e9, tau0=0.0), X0, l0, h=H)
+    V = RIG.resistance * X0[STATE.slice("current", N)]  # holds the initial currents (irrelevant at J = 1e9)
     # same forces at the same state: MuJoCo's passive generalised force (tendon springs only)
     # is W T for our coordinates (x, y, theta); to rounding of k (L - l0), ~1e-13 N
     T0 = np.empty(N)
     dX = np.empty_like(plant.X)
-    dy.derivative(plant.X, V, *plant.params.as_tuple(), dX, T0)
-    W = kin.structure_matrix(RIG, X0[:3])
+    dy.derivative(plant.X, V, plant.params, dX, T0)
+    W = kin.structure_matrix(RIG, X0[POSE])
     assert np.max(np.abs(data.qfrc_passive - W @ T0)) < 1e-9
 
     K = int(round(DURATION / (H * LOG)))
@@ -69,11 +73,12 @@ def test_passive_dynamics_agree_with_mujoco(pose, t_min, dp):
     theirs = np.empty((K + 1, 3))
     q = np.empty((K + 1, N))
     Tmin = np.inf
-    ours[0], theirs[0], q[0] = X0[:3], data.qpos, X0[6:6 + N]
+    ours[0], theirs[0], q[0] = X0[POSE], data.qpos, X0[STATE.slice("q", N)]
     for k in range(K):
         plant.step(V, H * LOG)
         mujoco.mj_step(model, data, nstep=LOG)
-        ours[k + 1], theirs[k + 1], q[k + 1] = plant.X[:3], data.qpos, plant.X[6:6 + N]
+        ours[k + 1], theirs[k + 1] = plant.X[POSE], data.qpos
+        q[k + 1] = plant.X[STATE.slice("q", N)]
         Tmin = min(Tmin, float(np.min(plant.tensions)))
     if t_min < 1.0:  # the slack cases do exercise the one-sided cord in both engines
         assert Tmin == 0.0

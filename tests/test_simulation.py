@@ -25,12 +25,17 @@ from cablescaffold.model import kinematics as kin
 from cablescaffold.model.rig import GRAVITY, load_rig, rig_from_dict, rig_to_dict
 from cablescaffold.model.statics import tensions as distribute
 from cablescaffold.model.workspace import evaluate_poses
+from cablescaffold.packs import STATE
 from cablescaffold.sim.integrator import Plant
 from cablescaffold.sim.plant import initial_state, state_size
 from cablescaffold.sim.scenario import load_scenario, scenario_from_dict, scenario_names
 
+from .physics import rig_variant
+
 RIG = load_rig("paper")
 N = RIG.n
+IQ, II = STATE.slice("q", N), STATE.slice("current", N)  # pulley angles, motor currents
+IY = STATE.start("y", N)
 METRIC_KEYS = {"l1", "l2", "l3", "l4", "x", "y", "theta"}
 
 
@@ -106,8 +111,7 @@ def linear_plant(rig, pose, T0):
     m = state_size(n)
     A = np.zeros((m, m))
     B = np.zeros((m, n))
-    P, V_, Q, QD, I_ = (slice(0, 3), slice(3, 6), slice(6, 6 + n), slice(6 + n, 6 + 2 * n),
-                        slice(6 + 2 * n, m))
+    P, V_, Q, QD, I_ = (STATE.slice(k, n) for k in ("pose", "velocity", "q", "qd", "current"))
     A[P, V_] = np.eye(3)
     A[V_, P] = Minv @ (W @ dT_dp + dWT)
     A[V_, V_] = Minv @ W @ dT_dv
@@ -347,20 +351,19 @@ def step_response():
     X0, l0z = initial_state(RIG, ref.pose[0], ref.initial_tensions)
     # linearise about the hold: the integrator starts at the holding voltage R i0 (as a PI
     # that has been holding for a while), dry friction off (not linear), ideal encoder
-    ctrl.integ[:] = RIG.resistance * X0[6 + 2 * N:] / ctrl.ki
+    ctrl.state.integ[:] = RIG.resistance * X0[II] / ctrl.params.ki
     dt = 1.0 / RATE
     hf = dt / SUB
-    plant = Plant(RIG, X0, l0z, h=hf, overrides={"tau0": 0.0})
+    plant = Plant(rig_variant(RIG, tau0=0.0), X0, l0z, h=hf)
     K = ref.t.size - 1
     q = np.empty((K * SUB + 1, N))
     y = np.empty(K * SUB + 1)
-    q[0], y[0] = plant.X[6:6 + N], plant.X[1]
+    q[0], y[0] = plant.X[IQ], plant.X[IY]
     for k in range(K):
-        duty = ctrl.update(k * dt, plant.X[6:6 + N] * RIG.counts_per_radian,
-                           plant.X[6 + 2 * N:])
+        duty = ctrl.update(k * dt, plant.X[IQ] * RIG.counts_per_radian, plant.X[II])
         for j in range(SUB):
             plant.step(duty * RIG.max_voltage, hf)
-            q[k * SUB + j + 1], y[k * SUB + j + 1] = plant.X[6:6 + N], plant.X[1]
+            q[k * SUB + j + 1], y[k * SUB + j + 1] = plant.X[IQ], plant.X[IY]
     t = np.arange(K * SUB + 1) * hf
     dl = ref.lengths - ref.lengths[0]  # reference length change, (K+1, n)
     kp_si, ki_si = convert_gains(RIG, KP, KI, UNITS, RATE)
@@ -476,7 +479,7 @@ def test_winch_loop_stability_margins():
     Ad, Bd = zoh(s["A"], s["B"], dt)
     m = Ad.shape[0]
     Cq = np.zeros((N, m))
-    Cq[:, 6:6 + N] = np.diag(RIG.pulley_radius)
+    Cq[:, IQ] = np.diag(RIG.pulley_radius)
     # state (x, integ): integ' = integ - Cq x dt; u = -kp Cq x + ki integ'
     Kp, Ki = np.diag(s["kp"]), np.diag(s["ki"])
     top = np.hstack([Ad - Bd @ (Kp + Ki * dt) @ Cq, Bd @ Ki])

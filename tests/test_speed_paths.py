@@ -14,6 +14,7 @@ import pytest
 
 from cablescaffold import control, kinematics, sim
 from cablescaffold.model.rig import load_rig
+from cablescaffold.packs import STATE
 from cablescaffold.sim import integrator, loop, metrics
 from cablescaffold.sim import plant as dynamics
 from cablescaffold.sim.scenario import load_scenario
@@ -33,7 +34,9 @@ def test_lengths_and_rates_equal_the_array_functions(shape):
     L, Ld = kinematics.lengths_and_rates(RIG, p, v)
     assert L.shape == Ld.shape == (*shape, RIG.n)
     np.testing.assert_array_equal(L, kinematics.cable_lengths(RIG, p))
-    np.testing.assert_array_equal(Ld, kinematics.length_rates(RIG, p, v))
+    # the rates: the plant's expression -u . (v + omega x R c), two roundings from the array
+    # function's (d . dd) / l; rates are O(0.1 m/s), so 1e-15 m/s is a few ulps
+    np.testing.assert_allclose(Ld, kinematics.length_rates(RIG, p, v), rtol=1e-13, atol=1e-15)
     np.testing.assert_array_equal(kinematics.lengths_and_rates(RIG, p), L)
     ro = p.copy()
     ro.flags.writeable = False  # e.g. a trajectory sample
@@ -55,36 +58,45 @@ def test_derivative_then_rk4_finish_is_rk4_step():
     sc = load_scenario("paper-sim")
     ref = control.plan(RIG, sc.trajectory, sc.rate, duration=0.1)
     X0, l0 = dynamics.initial_state(RIG, ref.pose[0], ref.initial_tensions)
-    X0[3:6] = (0.01, -0.02, 0.05)
-    X0[6 + RIG.n:6 + 2 * RIG.n] = (0.3, -0.2, 0.0, 1e-4)  # slipping and sticking winches
-    P = dynamics.plant_params(RIG, l0).as_tuple()
+    X0[STATE.slice("velocity", RIG.n)] = (0.01, -0.02, 0.05)
+    X0[STATE.slice("qd", RIG.n)] = (0.3, -0.2, 0.0, 1e-4)  # slipping and sticking winches
+    P = dynamics.plant_params(RIG, l0)
     V = np.array([2.0, -1.0, 0.5, 0.0])
     work = [np.empty(X0.size) for _ in range(5)]
     a, b = X0.copy(), X0.copy()
     Ta, Tb = np.empty(RIG.n), np.empty(RIG.n)
     for _ in range(20):
-        integrator.rk4_step(a, V, 1e-3, *P, *work, Ta)
-        dynamics.derivative(b, V, *P, work[0], Tb)
+        integrator.rk4_step(a, V, 1e-3, P, *work, Ta)
+        dynamics.derivative(b, V, P, work[0], Tb)
         integrator.rk4_finish(b, V, 1e-3, P, *work, Tb)
     np.testing.assert_array_equal(a, b)
     np.testing.assert_array_equal(Ta, Tb)
 
 
 @pytest.mark.parametrize("controller", ["pi", "pi+ff+tension"])
-def test_controller_update_is_controller_step(controller):
-    sc = load_scenario("paper-test1")
-    ref = control.plan(RIG, sc.trajectory, sc.rate, duration=3.0, controller=controller)
-    one = control.CordController(RIG, ref, sc.rate, sc.kp, sc.ki, sc.gain_units)
-    two = control.CordController(RIG, ref, sc.rate, sc.kp, sc.ki, sc.gain_units)
-    rng = np.random.default_rng(3)
-    for k in range(ref.t.size):
-        counts = np.floor(rng.normal(0.0, 50.0, RIG.n))
-        currents = rng.normal(0.3, 0.1, RIG.n)
-        control.controller_step(k, counts, currents, *one.kernel_args())
-        control.controller_update(k, counts, currents, two.kernel_args())
-        np.testing.assert_array_equal(one.duty, two.duty)
-    np.testing.assert_array_equal(one.integ, two.integ)
-    np.testing.assert_array_equal(one.integ_i, two.integ_i)
+def test_compiled_loop_is_the_python_objects(controller):
+    """The compiled closed loop and the objects a virtual rig would drive (``Plant``,
+    ``CordController``, the sensors read by hand) are one model: stepped from Python period by
+    period, they give the simulation's logs bit for bit (same kernels, same arithmetic)."""
+    sc = load_scenario("paper-test1").with_(duration=0.5, controller=controller)
+    res = sim.simulate(sc)
+    ref = control.plan(RIG, sc.trajectory, sc.rate, duration=sc.duration,
+                       controller=controller, tension_set=sc.tension_set,
+                       pretension=sc.pretension)
+    ctrl = control.CordController(RIG, ref, sc.rate, sc.kp, sc.ki, sc.gain_units)
+    X0, l0 = dynamics.initial_state(RIG, ref.pose[0], ref.initial_tensions)
+    plant = integrator.Plant(RIG, X0, l0, h=sc.step)
+    dt = 1.0 / sc.rate
+    n = RIG.n
+    for k in range(ref.t.size - 1):
+        S = STATE.view(plant.X, n)
+        counts = np.floor(S.q * RIG.counts_per_radian)  # quantised encoder
+        np.testing.assert_array_equal(counts, res.counts[k])
+        np.testing.assert_array_equal(plant.X, np.concatenate(
+            [res.pose[k], res.velocity[k], res.q[k], res.qd[k], res.current[k]]))
+        duty = ctrl.update(k * dt, counts, S.current.copy())
+        np.testing.assert_array_equal(duty, res.duty[k])
+        plant.step(duty * RIG.max_voltage, dt)
 
 
 def test_one_compiled_loop_serves_every_controller():

@@ -9,7 +9,11 @@ What a controller follows is planned beforehand by :func:`plan` (as the paper's 
 generates its references, and as a host would stream them): reference cable lengths at the
 control rate and, optionally, model feed-forward and which cable is tension-controlled.
 
-Controllers (one compiled kernel, :func:`controller_step`, configured three ways):
+Its constants, its reference tables and its mutable state are three named packs
+(:class:`~cablescaffold.packs.ControllerParams`, :class:`~cablescaffold.packs.ReferenceTables`,
+:class:`~cablescaffold.packs.ControllerState`), the structures the firmware mirrors.
+
+Controllers (one compiled kernel, :func:`controller_update`, configured three ways):
 
 (a) ``"pi"``: the paper's PI on each cord-length error, ``V = Kp e + Ki integral(e)``,
     ``e = l_measured - l_reference`` (positive: cable too long, wind in), with conditional
@@ -28,7 +32,7 @@ Controllers (one compiled kernel, :func:`controller_step`, configured three ways
     The dry friction at the pulley (0.1 N*m on the paper rig, 4 N of cord tension) is what
     limits the accuracy of a tension held through the motor current.
 
-Gain units (the paper's Table 1 gives none; DESIGN.md item 7): internally ``Kp`` in V/m and
+Gain units (the paper's Table 1 gives none; docs/paper-notes.md §7): internally ``Kp`` in V/m and
 ``Ki`` in V/(m*s). :func:`convert_gains` takes ``"V/m"``, ``"N*m/m"`` (stall torque per metre:
 ``V = tau R / (N Kt)``, how the paper's simulation gains 2000/500 read) and ``"pwm/count"``
 (PWM levels per encoder count, and per count and sample for Ki: how the Arduino gains 0.9/0.01
@@ -41,6 +45,14 @@ import numpy as np
 from numba import njit
 
 from ..model.rig import Rig
+from ..model.winch import winch_params
+from ..packs import (
+    CONTROLLER,
+    CONTROLLER_STATE,
+    REFERENCE,
+    ControllerState,
+    ReferenceTables,
+)
 from .gains import convert_gains
 from .reference import Reference
 
@@ -60,75 +72,100 @@ CURRENT_TI = 5e-3
 ACTIVE_DAMPING = 0.0
 
 
-@njit(cache=True, error_model="numpy")
-def controller_step(k, counts, currents, l_init, cpm, cpr, enc_ref, v_ff, i_ff, qd_ref, mode,
-                    kp, ki, kpi, kii, kdi, dt, vmax, levels, R, Ke_out, integ, integ_i,
-                    prev_counts, prev_mode, duty):
-    """One control period of the cord controller (all cables); fills ``duty`` (n,) in [-1, 1].
-
-    Parameters (SI): ``k`` sample index into the reference tables ``enc_ref`` (m), ``v_ff``
-    (V), ``i_ff`` (A), ``qd_ref`` (rad/s), ``mode`` (K, n); ``counts`` (n,) encoder counts since
-    start; ``currents`` (n,) measured, A; ``l_init`` (n,) lengths at start, m; ``cpm`` counts
-    per m of cable; ``cpr`` counts per rad of pulley; ``kp`` V/m, ``ki`` V/(m*s), ``kpi`` V/A,
-    ``kii`` V/(A*s), ``kdi`` A*s/rad (active damping of the tension mode) (n,);
-    ``dt`` s; ``vmax`` V and ``levels`` PWM levels (n,); ``R`` ohm, ``Ke_out`` V*s/rad (n,).
-    State (n,), updated in place: ``integ`` (m*s), ``integ_i`` (A*s), ``prev_counts``,
-    ``prev_mode``.
-    """
-    controller_update(k, counts, currents,
-                      (l_init, cpm, cpr, enc_ref, v_ff, i_ff, qd_ref, mode, kp, ki, kpi, kii, kdi,
-                       dt, vmax, levels, R, Ke_out, integ, integ_i, prev_counts, prev_mode,
-                       duty))
-
-
 @njit(cache=True, error_model="numpy", inline="always")
-def controller_update(k, counts, currents, C):
-    """:func:`controller_step` with its arguments after ``currents`` as one tuple ``C``
-    (:meth:`CordController.kernel_args`): the form compiled loops call. Fills ``C[-1]`` (the
-    duties). Inlined into its compiled callers (the closed loop): a call would pass the
-    twenty-three arrays of ``C`` on the stack each period (measured: 0.3 ms of the 3.3 ms
-    loop of paper-sim, 40 % of the controller's share)."""
-    (l_init, cpm, cpr, enc_ref, v_ff, i_ff, qd_ref, mode, kp, ki, kpi, kii, kdi, dt, vmax, levels,
-     R, Ke_out, integ, integ_i, prev_counts, prev_mode, duty) = C
+def controller_update(k, counts, currents, p, ref, s):
+    """One control period of the cord controller (all cables); fills ``s.duty`` (n,) in [-1, 1].
+
+    Inlined into its compiled callers (the closed loop); :func:`controller_step` is the same
+    from Python.
+
+    Parameters
+    ----------
+    k : int
+        Sample index into the reference tables (the last row is held after the end).
+    counts : ndarray, shape (n,)
+        Encoder counts since the start (positive: wound in).
+    currents : ndarray, shape (n,), A
+        Measured motor currents.
+    p : ControllerParams
+        Constants, SI.
+    ref : ReferenceTables
+        Tables (K, n): ``length`` m, ``voltage_ff`` V, ``current_ff`` A, ``rate`` rad/s,
+        ``mode``.
+    s : ControllerState
+        Updated in place: ``integ`` m*s, ``integ_i`` A*s, ``prev_counts``, ``prev_mode``,
+        ``duty``.
+    """
     n = counts.shape[0]
-    K = enc_ref.shape[0]
+    K = ref.length.shape[0]
     j = k if k < K else K - 1
     for i in range(n):
-        l_meas = l_init[i] - counts[i] / cpm[i]
-        qd_est = (counts[i] - prev_counts[i]) / (cpr[i] * dt)
-        prev_counts[i] = counts[i]
-        if mode[j, i] == 0:
-            e = l_meas - enc_ref[j, i]
-            if prev_mode[i] != 0:
+        l_meas = p.l_init[i] - counts[i] / p.cpm[i]
+        qd_est = (counts[i] - s.prev_counts[i]) / (p.cpr[i] * p.dt)
+        s.prev_counts[i] = counts[i]
+        mode = ref.mode[j, i]
+        if mode == 0:
+            e = l_meas - ref.length[j, i]
+            if s.prev_mode[i] != 0:
                 # bumpless transfer from the tension loop: start from the last voltage
-                if ki[i] > 0:
-                    integ[i] = (duty[i] * vmax[i] - kp[i] * e - v_ff[j, i]) / ki[i]
+                if p.ki[i] > 0:
+                    s.integ[i] = (s.duty[i] * p.vmax[i] - p.kp[i] * e
+                                  - ref.voltage_ff[j, i]) / p.ki[i]
                 else:
-                    integ[i] = 0.0
-            u_try = kp[i] * e + ki[i] * (integ[i] + e * dt) + v_ff[j, i]
+                    s.integ[i] = 0.0
+            u_try = p.kp[i] * e + p.ki[i] * (s.integ[i] + e * p.dt) + ref.voltage_ff[j, i]
             # conditional integration: do not integrate further into saturation
-            if not ((u_try > vmax[i] and e > 0) or (u_try < -vmax[i] and e < 0)):
-                integ[i] += e * dt
-            u = kp[i] * e + ki[i] * integ[i] + v_ff[j, i]
+            if not ((u_try > p.vmax[i] and e > 0) or (u_try < -p.vmax[i] and e < 0)):
+                s.integ[i] += e * p.dt
+            u = p.kp[i] * e + p.ki[i] * s.integ[i] + ref.voltage_ff[j, i]
         else:
             # current loop on the planned current, with active damping: a current-driven
             # motor loses the back-EMF damping (Kt Ke / R) that holds the cord-winch mode, so
             # the speed error puts it back; the back-EMF is fed forward from the plan
-            iset = i_ff[j, i] - kdi[i] * (qd_est - qd_ref[j, i])
+            iset = ref.current_ff[j, i] - p.kdi[i] * (qd_est - ref.rate[j, i])
             ei = iset - currents[i]
-            u0 = R[i] * iset + Ke_out[i] * qd_ref[j, i] + kpi[i] * ei
-            u_try = u0 + kii[i] * (integ_i[i] + ei * dt)
-            if not ((u_try > vmax[i] and ei > 0) or (u_try < -vmax[i] and ei < 0)):
-                integ_i[i] += ei * dt
-            u = u0 + kii[i] * integ_i[i]
-        prev_mode[i] = mode[j, i]
-        d = u / vmax[i]
+            u0 = p.R[i] * iset + p.Ke_out[i] * ref.rate[j, i] + p.kpi[i] * ei
+            u_try = u0 + p.kii[i] * (s.integ_i[i] + ei * p.dt)
+            if not ((u_try > p.vmax[i] and ei > 0) or (u_try < -p.vmax[i] and ei < 0)):
+                s.integ_i[i] += ei * p.dt
+            u = u0 + p.kii[i] * s.integ_i[i]
+        s.prev_mode[i] = mode
+        d = u / p.vmax[i]
         if d > 1.0:
             d = 1.0
         elif d < -1.0:
             d = -1.0
         # PWM resolution: the bridge gets an integer level
-        duty[i] = np.rint(d * levels[i]) / levels[i]  # round half to even, as np.round
+        s.duty[i] = np.rint(d * p.levels[i]) / p.levels[i]  # round half to even, as np.round
+
+
+@njit(cache=True, error_model="numpy")
+def controller_step(k, counts, currents, p, ref, s):
+    """:func:`controller_update` compiled on its own: the entry point from Python."""
+    controller_update(k, counts, currents, p, ref, s)
+
+
+def reference_tables(rig: Rig, reference: Reference) -> ReferenceTables:
+    """The tables a controller indexes, from a plan: (K, n) each, contiguous.
+
+    Parameters
+    ----------
+    rig : Rig
+    reference : Reference
+
+    Returns
+    -------
+    ReferenceTables
+        ``length`` (the encoder-length reference, m), ``voltage_ff`` V, ``current_ff`` A,
+        ``rate`` (planned pulley speed, ``-l' / r``, rad/s), ``mode``.
+    """
+    rates = np.asarray(reference.length_rates, float)
+    K, n = rates.shape
+    # -rates / r (the same numbers as rates / -r), straight into a C-ordered table
+    qd = np.divide(rates, -winch_params(rig).r, out=np.empty(rates.shape))
+    return REFERENCE.table(K, n, length=reference.encoder_lengths,
+                           voltage_ff=reference.voltage_ff, current_ff=reference.current_ff,
+                           rate=qd, mode=reference.mode)
 
 
 class CordController:
@@ -138,7 +175,7 @@ class CordController:
     ----------
     rig : Rig
     reference : Reference
-        From :func:`plan`.
+        From :func:`~cablescaffold.control.reference.plan`.
     rate : float, Hz
         Control rate (must be the reference's).
     kp, ki : float
@@ -146,6 +183,15 @@ class CordController:
     gain_units : {"V/m", "N*m/m", "pwm/count"}
     pwm_levels : int or None
         PWM quantisation (default: the rig's driver resolution; ``0`` for none).
+
+    Attributes
+    ----------
+    params : ControllerParams
+        The constants (gains in SI, per cable).
+    tables : ReferenceTables
+        The reference, one row per period.
+    state : ControllerState
+        Integrators, previous counts and mode, last duty.
 
     Examples
     --------
@@ -159,45 +205,34 @@ class CordController:
         self.rig = rig
         self.reference = reference
         self.rate = float(rate)
-        self.dt = 1.0 / self.rate
-        self.kp, self.ki = convert_gains(rig, kp, ki, gain_units, self.rate)
-        self.kpi = CURRENT_KP_PER_OHM * rig.resistance
-        self.kii = rig.resistance / CURRENT_TI
-        self.vmax = np.ascontiguousarray(rig.max_voltage, float)
+        w = winch_params(rig)
+        kp_si, ki_si = convert_gains(rig, kp, ki, gain_units, self.rate)
         lv = rig.pwm_resolution if pwm_levels is None else pwm_levels
-        lv = np.broadcast_to(np.asarray(lv, float), (rig.n,)).copy()
-        # levels = 0 means no quantisation: use a huge level count
-        self.levels = np.where(lv > 0, lv, 1e12)
-        self.l_init = np.ascontiguousarray(reference.lengths[0], float)
-        self.cpm = np.ascontiguousarray(rig.counts_per_meter, float)
-        self.cpr = np.ascontiguousarray(rig.counts_per_radian, float)
-        self.R = np.ascontiguousarray(rig.resistance, float)
-        self.Ke_out = np.ascontiguousarray(rig.gear_ratio * rig.back_emf_constant, float)
-        # active damping of the tension mode: the motor's own electrical damping, Ke_out / R
-        # amperes per rad/s of speed error (Kt Ke N^2 / R of torque per rad/s)
-        self.kdi = np.ascontiguousarray(self.Ke_out / rig.resistance * ACTIVE_DAMPING, float)
-        # -rates / r (the same numbers as rates / -r), straight into a C-ordered table
-        rates = np.asarray(reference.length_rates, float)
-        self.qd_ref = np.divide(rates, -rig.pulley_radius, out=np.empty(rates.shape))
+        lv = np.broadcast_to(np.asarray(lv, float), (rig.n,))
+        ke_out = w.N * w.Ke
+        self.params = CONTROLLER.make(
+            rig.n, l_init=reference.lengths[0], cpm=rig.counts_per_meter,
+            cpr=rig.counts_per_radian, kp=kp_si, ki=ki_si, kpi=CURRENT_KP_PER_OHM * w.R,
+            kii=w.R / CURRENT_TI,
+            # active damping of the tension mode: the motor's own electrical damping,
+            # Ke_out / R amperes per rad/s of speed error (Kt Ke N^2 / R of torque per rad/s)
+            kdi=ke_out / w.R * ACTIVE_DAMPING,
+            dt=1.0 / self.rate, vmax=w.vmax,
+            # levels = 0 means no quantisation: use a huge level count
+            levels=np.where(lv > 0, lv, 1e12), R=w.R, Ke_out=ke_out)
+        self.tables = reference_tables(rig, reference)
         self.reset()
 
     def reset(self) -> None:
         """Clear the state: integrators, previous counts and modes, last duty."""
-        n = self.rig.n
-        self.integ = np.zeros(n)
-        self.integ_i = np.zeros(n)
-        self.prev_counts = np.zeros(n)
-        self.prev_mode = np.ascontiguousarray(self.reference.mode[0].copy())
-        self.duty = np.zeros(n)
+        s = CONTROLLER_STATE.zeros(self.rig.n)
+        s.prev_mode[:] = self.tables.mode[0]
+        self.state: ControllerState = s
 
-    def kernel_args(self) -> tuple:
-        """Arguments of :func:`controller_step` after ``(k, counts, currents)``."""
-        ref = self.reference
-        return (self.l_init, self.cpm, self.cpr, ref.encoder_lengths, ref.voltage_ff,
-                ref.current_ff, self.qd_ref, ref.mode, self.kp, self.ki, self.kpi, self.kii,
-                self.kdi, self.dt,
-                self.vmax, self.levels, self.R, self.Ke_out, self.integ, self.integ_i,
-                self.prev_counts, self.prev_mode, self.duty)
+    @property
+    def duty(self) -> np.ndarray:
+        """Last PWM duties, shape (n,), in [-1, 1] (a view of the state)."""
+        return self.state.duty
 
     def update(self, t: float, counts, currents) -> np.ndarray:
         """One control period.
@@ -217,7 +252,7 @@ class CordController:
             PWM duty per motor in [-1, 1] (positive winds in).
         """
         k = int(round(t * self.rate))
-        controller_update(k, np.ascontiguousarray(counts, float),
-                          np.ascontiguousarray(currents, float), self.kernel_args())
-        return self.duty.copy()
-
+        controller_step(k, np.ascontiguousarray(counts, float),
+                        np.ascontiguousarray(currents, float), self.params, self.tables,
+                        self.state)
+        return self.state.duty.copy()

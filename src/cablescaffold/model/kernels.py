@@ -253,32 +253,23 @@ def tensions4_batch(poses, wrenches, anchors, attachments, lo, hi, method, prevs
 
 @njit(cache=True, error_model="numpy")
 def lengths_rates_batch(anchors, attachments, x, y, cth, sth, vx, vy, om, with_rates, L, Ld):
-    """Cable lengths (and rates) over N poses, one pass: the formulas of
-    :func:`cablescaffold.kinematics.cable_lengths` and
-    :func:`~cablescaffold.kinematics.length_rates` in their order of operations (so the same
-    numbers), without numpy's temporaries.
+    """Cable lengths (and rates) over N poses in one pass, through :func:`cable_geometry`
+    (no numpy temporaries).
 
     ``x, y`` (N,) position, ``cth, sth`` (N,) cosine and sine of the angle (from numpy's
     ``cos``/``sin``, as the array functions use), ``vx, vy, om`` (N,) the pose rate (read only
     when ``with_rates``); fills ``L`` and, when ``with_rates``, ``Ld``, both (n, N)
-    (cable-major rows), m and m/s.
+    (cable-major rows), m and m/s. The lengths are those of
+    :func:`cablescaffold.model.kinematics.cable_lengths` bit for bit; the rates
+    ``-u . (v + omega x R c)`` are the plant's expression, within two roundings of
+    :func:`~cablescaffold.model.kinematics.length_rates`.
     """
     N = x.shape[0]
     n = anchors.shape[0]
     for k in range(N):
-        c = cth[k]
-        s = sth[k]
         for i in range(n):
-            px = attachments[i, 0]
-            py = attachments[i, 1]
-            ox = c * px - s * py
-            oy = s * px + c * py
-            dx = anchors[i, 0] - (x[k] + ox)
-            dy = anchors[i, 1] - (y[k] + oy)
-            li = math.sqrt(dx * dx + dy * dy)
+            ox, oy, li, ux, uy = cable_geometry(anchors, attachments, i, x[k], y[k], cth[k],
+                                                sth[k])
             L[i, k] = li
             if with_rates:
-                ddx = -(vx[k] - om[k] * oy)
-                ddy = -(vy[k] + om[k] * ox)
-                Ld[i, k] = (dx * ddx + dy * ddy) / li
-
+                Ld[i, k] = -(ux * (vx[k] - om[k] * oy) + uy * (vy[k] + om[k] * ox))

@@ -29,6 +29,7 @@ __all__ = [
     "attachment_points",
     "platform_corners",
     "inside_frame",
+    "geometry",
     "cable_vectors",
     "cable_lengths",
     "unit_vectors",
@@ -187,12 +188,33 @@ def inside_frame(rig: Rig, poses, tol: float = 1e-12) -> np.ndarray:
             & (y - ey >= -tol) & (y + ey <= rig.frame_height + tol))
 
 
+def geometry(anchors, attachments, poses) -> tuple[np.ndarray, ...]:
+    """The cable geometry over arrays: the one array form (the compiled per-pose form is
+    :func:`cablescaffold.model.kernels.cable_geometry`, the same formulas).
+
+    Parameters
+    ----------
+    anchors, attachments : ndarray, shape (k, 2), m
+        Frame anchors and platform attachments of ``k`` cables (all of a rig, or a subset).
+    poses : ndarray, shape (..., 3), (m, m, rad)
+
+    Returns
+    -------
+    dx, dy : ndarray, shape (..., k), m
+        Cable vectors, attachment to anchor.
+    ox, oy : ndarray, shape (..., k), m
+        Attachment offsets ``R(theta) c`` in the frame.
+    """
+    p = np.asarray(poses, float)
+    ox, oy = _world_offsets(attachments, p[..., 2])
+    dx = anchors[:, 0] - (p[..., 0, None] + ox)
+    dy = anchors[:, 1] - (p[..., 1, None] + oy)
+    return dx, dy, ox, oy
+
+
 def _vectors(rig: Rig, p: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Cable vectors (dx, dy) and world attachment offsets (ox, oy), each (..., n)."""
-    ox, oy = _world_offsets(rig.attachments, p[..., 2])
-    dx = rig.anchors[:, 0] - (p[..., 0, None] + ox)
-    dy = rig.anchors[:, 1] - (p[..., 1, None] + oy)
-    return dx, dy, ox, oy
+    return geometry(rig.anchors, rig.attachments, p)
 
 
 def cable_vectors(rig: Rig, poses) -> np.ndarray:
@@ -238,7 +260,7 @@ def lengths_and_rates(rig: Rig, poses, velocities=None):
     """Cable lengths and, given velocities, their rates, in one compiled pass.
 
     The same numbers as :func:`cable_lengths` and :func:`length_rates` (the same formulas in
-    the same order of operations, see :func:`cablescaffold._kernels.lengths_rates_batch`),
+    the same order of operations, see :func:`cablescaffold.model.kernels.lengths_rates_batch`),
     several times faster on long time series and with no temporaries.
 
     Parameters
@@ -464,9 +486,7 @@ def _solve(rig: Rig, sel: np.ndarray, target: np.ndarray, guess: np.ndarray) -> 
     sub_attach = rig.attachments[sel]
     mu = np.full(pose.shape[:-1], 1e-3)
     for _ in range(FK_MAX_ITER):
-        ox, oy = _world_offsets(sub_attach, pose[..., 2])
-        dx = sub_anchor[:, 0] - (pose[..., 0, None] + ox)
-        dy = sub_anchor[:, 1] - (pose[..., 1, None] + oy)
+        dx, dy, ox, oy = geometry(sub_anchor, sub_attach, pose)
         length = np.sqrt(dx * dx + dy * dy)
         r = length - target
         ux, uy = dx / length, dy / length
@@ -477,9 +497,7 @@ def _solve(rig: Rig, sel: np.ndarray, target: np.ndarray, guess: np.ndarray) -> 
         A = JtJ + (mu[..., None, None] + FK_DAMPING) * np.eye(3)
         step = -np.linalg.solve(A, Jtr[..., None])[..., 0]
         trial = pose + step
-        ox2, oy2 = _world_offsets(sub_attach, trial[..., 2])
-        dx2 = sub_anchor[:, 0] - (trial[..., 0, None] + ox2)
-        dy2 = sub_anchor[:, 1] - (trial[..., 1, None] + oy2)
+        dx2, dy2, _, _ = geometry(sub_anchor, sub_attach, trial)
         r2 = np.sqrt(dx2 * dx2 + dy2 * dy2) - target
         better = np.sum(r2 * r2, -1) <= np.sum(r * r, -1)
         pose = np.where(better[..., None], trial, pose)

@@ -1,21 +1,32 @@
-"""The compiled closed loop: sensors, controller and plant stepped together at the control rate."""
+"""The compiled closed loop: sensors, controller and plant stepped together at the control
+rate, logging every period.
+
+One function, specialised per state length (:func:`_make_run`), takes the named packs of the
+plant (:class:`~cablescaffold.packs.PlantParams`), the sensors, the controller (constants,
+reference tables, state) and the logs.
+"""
 
 from __future__ import annotations
 
 import hashlib
-import math
 from pathlib import Path
 
 import numpy as np
 from numba import njit
 
 from ..control import controller as _controller
-from ..control import controller_update
+from ..control.controller import controller_update
 from ..model import kernels as _kernels
+from ..packs import STATE
 from . import integrator as _integrator
 from . import plant as _plant
+from . import sensors as _sensors
+from . import state as _state
 from .integrator import rk4_stages
 from .plant import derivative
+from .sensors import read_sensors
+
+__all__ = ["closed_loop", "DIVERGENCE_LIMIT"]
 
 # A state component above this (m, rad, m/s, A) counts as a runaway.
 DIVERGENCE_LIMIT = 1e3
@@ -33,28 +44,30 @@ def _make_run(size: int, stamp: int):
     """The compiled closed loop for states of length ``size`` (0: any length): a constant
     length lets the compiler unroll the Runge-Kutta updates (same arithmetic).
 
-    ``stamp`` (>= 0) identifies the source of the plant and controller kernels that the loop
-    compiles in: numba keys its on-disk cache on this file only, so without it an edit of
-    dynamics.py, control.py or _kernels.py would keep running the old, cached loop.
+    ``stamp`` (>= 0) identifies the source of the kernels that the loop compiles in: numba
+    keys its on-disk cache on this file only, so without it an edit of the plant, the
+    integrator, the sensors or the controller would keep running the old, cached loop.
     """
 
-    def _run(X, P, C, K, sub, h, quantize, cpr, noise, cur_res, vmax, n,
-             log_X, log_T, log_duty, log_counts):
+    def _run(X, P, S, Cp, Cr, Cs, K, sub, h, noise, log_X, log_T, log_duty, log_counts):
         """Compiled closed loop over K control periods; returns (status, k_fail).
 
-        ``P``: plant kernel arguments; ``C``: controller kernel arguments (after counts, currents).
-        Logs the state at the start of each period and the duty applied over it, time along the
-        last axis (``log_X`` (m, K + 1), the others (n, K + 1)): each signal is one contiguous
-        row, so the numpy post-processing runs along long rows.
+        Parameters: ``X`` the state (advanced in place); ``P`` PlantParams, ``S``
+        SensorParams, ``Cp`` ControllerParams, ``Cr`` ReferenceTables, ``Cs`` ControllerState;
+        ``sub`` plant steps of ``h`` (s) per period; ``noise`` (K + 1, n) current noise, A, or
+        one row of zeros. Logs the state at the start of each period and the duty applied
+        over it, time along the last axis (``log_X`` (m, K + 1), the others (n, K + 1)): each
+        signal is one contiguous row, so the numpy post-processing runs along long rows.
 
-        Per period: log and check the state, sample the sensors (``noise`` (K + 1, n), or one row
-        of zeros), run the controller, then one right-hand side evaluation at the state with the
-        new voltages gives both the logged tensions (they depend on the state only) and the first
-        Runge-Kutta stage (:func:`~cablescaffold.dynamics.rk4_finish` completes the step).
+        Per period: log and check the state, sample the sensors, run the controller, then one
+        right-hand side evaluation at the state with the new voltages gives both the logged
+        tensions (they depend on the state only) and the first Runge-Kutta stage
+        (:func:`~cablescaffold.sim.integrator.rk4_finish` completes the step).
         """
         if stamp < 0:  # never: makes the stamp part of the cache key
             return 2, -1
         m = X.shape[0] if size == 0 else size
+        n = P.anchors.shape[0]
         k1 = np.empty(m)
         k2 = np.empty(m)
         k3 = np.empty(m)
@@ -69,29 +82,23 @@ def _make_run(size: int, stamp: int):
             for j in range(m):
                 v = X[j]
                 log_X[j, k] = v
-                if not (abs(v) < 1e3):  # NaN or runaway (DIVERGENCE_LIMIT)
+                if not (abs(v) < DIVERGENCE_LIMIT):  # NaN or runaway
                     bad = True
             if bad:
                 return 1, k
             kn = k if k < noise.shape[0] else noise.shape[0] - 1  # one row of zeros: no noise
+            read_sensors(X, S, noise, kn, counts, currents)
             for i in range(n):
-                q = X[6 + i] * cpr[i]
-                counts[i] = math.floor(q) if quantize else q
                 log_counts[i, k] = counts[i]
-                c = X[6 + 2 * n + i] + noise[kn, i]
-                if cur_res > 0:
-                    c = cur_res * np.rint(c / cur_res)  # as np.round: half to even
-                currents[i] = c
             if k < K:
-                controller_update(k, counts, currents, C)
-                duty = C[-1]
+                controller_update(k, counts, currents, Cp, Cr, Cs)
                 for i in range(n):
-                    log_duty[i, k] = duty[i]
-                    V[i] = duty[i] * vmax[i]
+                    log_duty[i, k] = Cs.duty[i]
+                    V[i] = Cs.duty[i] * Cp.vmax[i]
             for s in range(sub):
-                # derivative + rk4_finish is rk4_step; at the start of a period the same right-hand
-                # side gives the logged tensions
-                derivative(X, V, *P, k1, T)
+                # derivative + rk4_finish is rk4_step; at the start of a period the same
+                # right-hand side gives the logged tensions
+                derivative(X, V, P, k1, T)
                 if s == 0:
                     for i in range(n):
                         log_T[i, k] = T[i]
@@ -103,7 +110,15 @@ def _make_run(size: int, stamp: int):
     return njit(cache=True, error_model="numpy")(_run)
 
 
-_STAMP = _source_stamp(_plant, _integrator, _controller, _kernels)
-# the paper rig's four cables (6 + 3 * 4 states), and any other size
-_run_4 = _make_run(18, _STAMP)
+_STAMP = _source_stamp(_plant, _integrator, _sensors, _state, _controller, _kernels)
+# the paper rig's four cables, and any other size
+_run_4 = _make_run(STATE.size(4), _STAMP)
 _run = _make_run(0, _STAMP)
+
+
+def closed_loop(X, P, S, Cp, Cr, Cs, K, sub, h, noise, log_X, log_T, log_duty, log_counts):
+    """Run the compiled closed loop (the specialised one when there is one); see
+    :func:`_make_run` for the arguments. Returns ``(status, k_fail)``: status 0 ok, 1 the
+    state diverged at period ``k_fail``."""
+    run = _run_4 if X.shape[0] == STATE.size(4) else _run
+    return run(X, P, S, Cp, Cr, Cs, K, sub, h, noise, log_X, log_T, log_duty, log_counts)

@@ -22,11 +22,13 @@ from ..control import CordController, plan
 from ..errors import InfeasibleMotionError, SimulationDiverged
 from ..model.kinematics import lengths_and_rates
 from ..model.rig import GRAVITY
-from .loop import _run, _run_4
+from ..packs import STATE
+from .loop import closed_loop
 from .metrics import compute_metrics
 from .plant import initial_state, plant_params, state_size
 from .result import SimulationResult
 from .scenario import Scenario, load_scenario
+from .sensors import sensor_params
 
 __all__ = ["simulate", "check_motion"]
 
@@ -131,22 +133,19 @@ def simulate(scenario="paper-sim", force: bool = False, progress=None,
     else:
         noise = np.zeros((1, n))
     m = state_size(n)
-    # every entry is written by _run, but the duty over the period after the last sample
+    # every entry is written by the loop, but the duty over the period after the last sample
     log_X = np.empty((m, K + 1))
     log_T = np.empty((n, K + 1))
     log_duty = np.empty((n, K + 1))
     log_duty[:, K] = 0.0
     log_counts = np.empty((n, K + 1))
     X = X0.copy()
-    P = params.as_tuple()
-    C = ctrl.kernel_args()
-    quantize = sc.encoder == "quantized"
+    sensors = sensor_params(rig, sc.encoder, sc.current_resolution)
     if progress is not None:
         progress(0.0)
     stage("setup")
-    run = _run_4 if m == 18 else _run
-    code, kf = run(X, P, C, K, sub, h, quantize, ctrl.cpr, noise, float(sc.current_resolution),
-                    ctrl.vmax, n, log_X, log_T, log_duty, log_counts)
+    code, kf = closed_loop(X, params, sensors, ctrl.params, ctrl.tables, ctrl.state, K, sub, h,
+                           noise, log_X, log_T, log_duty, log_counts)
     stage("loop")
     if progress is not None:
         progress(1.0)
@@ -157,12 +156,11 @@ def simulate(scenario="paper-sim", force: bool = False, progress=None,
     t = ref.t
     # (T, ...) views of the signal-major logs (time first, as everywhere; each column
     # contiguous)
-    pose = log_X[:3].T
-    vel = log_X[3:6].T
-    q = log_X[6:6 + n].T
-    qd = log_X[6 + n:6 + 2 * n].T
-    cur = log_X[6 + 2 * n:].T
-    volt = log_duty.T * ctrl.vmax
+    S = STATE.view(log_X.T, n)  # (T, ...) views of the signal-major logs
+    pose = log_X[STATE.slice("pose", n)].T
+    vel = log_X[STATE.slice("velocity", n)].T
+    q, qd, cur = S.q, S.qd, S.current
+    volt = log_duty.T * ctrl.params.vmax
     pm = rig.gear_ratio * rig.torque_constant * cur * qd
     pe = volt * cur
     res = SimulationResult(
