@@ -88,9 +88,9 @@ def test_feasible_results_balance_the_wrench_within_bounds(pose, extra, method):
 
 def test_gravity_is_the_default_wrench():
     pose = [0.2, 0.4, 0.1]
-    a, b = S.tensions(RIG, pose), S.tensions(RIG, pose, wrench=S.gravity_wrench(RIG))
+    a, b = S.tensions(RIG, pose), S.tensions(RIG, pose, wrench=S.platform_wrench(RIG))
     np.testing.assert_array_equal(a.tensions, b.tensions)
-    assert S.gravity_wrench(RIG)[1] == -RIG.mass * 9.81
+    assert S.platform_wrench(RIG)[1] == -RIG.mass * 9.81
 
 
 @SETTINGS

@@ -12,7 +12,10 @@ import numpy as np
 
 from ..errors import ScenarioError
 from ..model.kinematics import length_accelerations, lengths_and_rates
-from ..model.rig import GRAVITY, Rig
+from ..model.rig import Rig
+from ..model.statics import platform_wrench
+from ..model.statics import tensions as distribute
+from ..model.winch import motor_current, motor_voltage, required_torque, winch_params
 
 __all__ = ["Reference", "plan", "CONTROLLERS", "MODE_POSITION", "MODE_TENSION",
            "DEFAULT_TENSION_SET", "FF_SPEED_BAND"]
@@ -109,8 +112,6 @@ def plan(
     -------
     Reference
     """
-    from ..model.statics import tensions as distribute
-
     if controller not in CONTROLLERS:
         raise ScenarioError(
             f"controller.type: must be one of {', '.join(CONTROLLERS)}, got {controller!r}",
@@ -139,8 +140,7 @@ def plan(
                          tensions=zeros, voltage_ff=zeros, current_ff=zeros, mode=mode,
                          initial_tensions=T0)
     # inertial + gravity wrench: W t = M a - w_g  <=>  W t + (w_g - M a) = 0
-    inertial = np.stack([-rig.mass * acc[:, 0], -rig.mass * acc[:, 1] - rig.mass * GRAVITY,
-                         -rig.inertia * acc[:, 2]], -1)
+    inertial = platform_wrench(rig, acc)  # gravity and d'Alembert: W t + w = 0
     if tension_set is None:
         tension_set = DEFAULT_TENSION_SET
     lo = np.maximum(rig.t_min, tension_set)
@@ -151,14 +151,11 @@ def plan(
         alt = distribute(rig, pose, wrench=inertial)
         T = np.where(np.isnan(T), np.nan_to_num(alt.tensions), T)
     accs = length_accelerations(rig, pose, vel, acc)
-    r = rig.pulley_radius
-    qd = -rates / r
-    qdd = -accs / r
-    friction = rig.dry_friction * np.clip(-rates / FF_SPEED_BAND, -1.0, 1.0)
-    tau = rig.winch_inertia * qdd + rig.viscous_damping * qd + friction + T * r
-    kt_out = rig.gear_ratio * rig.torque_constant
-    cur = tau / kt_out
-    volt = rig.resistance * cur + rig.gear_ratio * rig.back_emf_constant * qd
+    # the winch model inverted: torque, current and voltage that move the cables as planned
+    winch = winch_params(rig)
+    tau, qd = required_torque(winch, rates, accs, T, FF_SPEED_BAND)
+    cur = motor_current(winch, tau)
+    volt = motor_voltage(winch, cur, qd)
     # stretch compensation: the encoder measures the unstretched length l0 = l / (1 + T/EA);
     # the controller's measured length is l_init + (l0 - l0_init)
     l0 = lengths / (1.0 + T / rig.stiffness)

@@ -29,8 +29,8 @@ from .kernels import NULL_RTOL, TENSION_TOL
 from .kinematics import structure_matrix
 from .rig import Rig
 
-__all__ = ["TensionResult", "tensions", "wrench_closure", "METHODS",
-           "REASONS", "gravity_wrench"]
+__all__ = ["TensionResult", "tensions", "wrench_closure", "METHODS", "REASONS",
+           "platform_wrench", "at_lower_bound", "slack", "SLACK_RTOL"]
 
 METHODS = ("min", "mid", "closest")
 
@@ -38,7 +38,11 @@ METHODS = ("min", "mid", "closest")
 # is about 1e-12 N). NULL_RTOL: relative size below which a null-space component counts as
 # zero, and below which W counts as rank deficient. Shared with the compiled kernels.
 
-# A cable counts as slack (at its lower bound) within this fraction of max(1 N, t_max).
+# A cable counts as at its lower bound within this fraction of max(1 N, t_max) above it; with a
+# bound of zero, as slack. The one slack threshold of the package: the tension distribution's
+# slack cables, the simulation's slack events and the figures' slack cords all use it
+# (at_lower_bound, slack). 1e-7 of the 80 N rating of the paper rig is 8 uN: far below any
+# tension that holds the platform, far above the kernel's round-off (1e-12 N).
 SLACK_RTOL = 1e-7
 
 # Reason codes of an infeasible result (per pose).
@@ -52,9 +56,62 @@ REASONS = {
 }
 
 
-def gravity_wrench(rig: Rig) -> np.ndarray:
-    """Gravity wrench on the platform, shape (3,), (N, N, N*m)."""
-    return rig.weight
+def platform_wrench(rig: Rig, accelerations=None) -> np.ndarray:
+    """The wrench the cables must balance: the platform's weight (:attr:`Rig.weight`, the one
+    gravity wrench of the package), plus the inertial (d'Alembert) wrench of its acceleration.
+
+    Parameters
+    ----------
+    rig : Rig
+    accelerations : array_like, shape (..., 3), (m/s^2, m/s^2, rad/s^2), optional
+        Platform acceleration; none: the weight alone, shape (3,).
+
+    Returns
+    -------
+    ndarray, shape (3,) or (..., 3), (N, N, N*m)
+        ``(-m a_x, -m a_y - m g, -I alpha)``, so that ``W t + w = 0``.
+    """
+    g = rig.weight
+    if accelerations is None:
+        return g.copy()
+    acc = np.asarray(accelerations, float)
+    w = np.empty(acc.shape)  # column by column
+    np.multiply(-rig.mass, acc[..., 0], out=w[..., 0])
+    np.multiply(-rig.mass, acc[..., 1], out=w[..., 1])
+    np.multiply(-rig.inertia, acc[..., 2], out=w[..., 2])
+    w += g
+    return w
+
+
+def at_lower_bound(tensions, lo, hi) -> np.ndarray:
+    """Cables at their lower bound (within ``SLACK_RTOL * max(1 N, hi)``).
+
+    Parameters
+    ----------
+    tensions : array_like, shape (..., n), N
+    lo, hi : array_like, broadcastable to (..., n), N
+        Tension bounds.
+
+    Returns
+    -------
+    ndarray of bool, shape (..., n)
+    """
+    return np.asarray(tensions) <= lo + SLACK_RTOL * np.maximum(1.0, hi)
+
+
+def slack(rig: Rig, tensions) -> np.ndarray:
+    """Cables that carry no load: tension at zero (:func:`at_lower_bound` with a zero bound).
+
+    Parameters
+    ----------
+    rig : Rig
+    tensions : array_like, shape (..., n), N
+
+    Returns
+    -------
+    ndarray of bool, shape (..., n)
+    """
+    return at_lower_bound(tensions, 0.0, rig.t_max)
 
 
 @dataclass(frozen=True)
@@ -167,7 +224,7 @@ def tensions(
         raise InputError(f"pose: expected shape (..., 3) of (x, y, theta), got {pose.shape}",
                          "pose")
     batch = pose.shape[:-1]
-    w = rig.weight if wrench is None else np.asarray(wrench, float)
+    w = platform_wrench(rig) if wrench is None else np.asarray(wrench, float)
     if w.shape[-1:] != (3,):
         raise InputError(f"wrench: expected shape (..., 3), got {w.shape}", "wrench")
     w = np.broadcast_to(w, (*batch, 3))
@@ -244,7 +301,7 @@ def _tensions4(rig, pose, w, lo, hi, method, prev) -> TensionResult:
     feasible = feasible.reshape(batch)
     return TensionResult(
         tensions=T, feasible=feasible, wrench_closure=closure.reshape(batch),
-        slack=feasible[..., None] & (T <= lo + SLACK_RTOL * np.maximum(1.0, hi)),
+        slack=feasible[..., None] & at_lower_bound(T, lo, hi),
         reason=reason.reshape(batch), interval=interval.reshape(*batch, 2),
         null_vector=H.reshape(*batch, 4), margin=margin.reshape(batch), method=method,
     )
@@ -266,7 +323,7 @@ def _tensions3(W, w, lo, hi, method) -> TensionResult:
     nan2 = np.full((*batch, 2), np.nan)
     return TensionResult(
         tensions=t, feasible=feasible, wrench_closure=np.zeros(batch, bool),
-        slack=feasible[..., None] & (t <= lo + SLACK_RTOL * np.maximum(1.0, hi)),
+        slack=feasible[..., None] & at_lower_bound(t, lo, hi),
         reason=reason, interval=nan2, null_vector=np.full_like(t, np.nan),
         margin=np.where(singular, -np.inf, margin), method=method,
     )
@@ -336,7 +393,7 @@ def _tensions_qp(W, w, lo, hi, method, prev) -> TensionResult:
     feas = feas.reshape(batch)
     return TensionResult(
         tensions=T, feasible=feas, wrench_closure=closure.reshape(batch),
-        slack=feas[..., None] & (T <= lo + SLACK_RTOL * np.maximum(1.0, hi)),
+        slack=feas[..., None] & at_lower_bound(T, lo, hi),
         reason=reason.reshape(batch), interval=np.full((*batch, 2), np.nan),
         null_vector=np.full((*batch, n), np.nan), margin=margin.reshape(batch), method=method,
     )

@@ -15,7 +15,7 @@ import numpy as np
 from ..errors import InfeasibleMotionError, InputError
 from .kinematics import inside_frame
 from .rig import Rig
-from .statics import REASONS, feasibility4, gravity_wrench, tensions
+from .statics import REASONS, feasibility4, platform_wrench, tensions
 
 __all__ = [
     "PoseEvaluation",
@@ -24,6 +24,8 @@ __all__ = [
     "inside_frame",
     "workspace_map",
     "check_poses",
+    "check_motion",
+    "MotionCheck",
     "DEFAULT_RESOLUTION",
 ]
 
@@ -106,7 +108,7 @@ def evaluate_poses(rig: Rig, poses, wrenches=None, details: bool = True) -> Pose
         feas, closure, reason, margin = res.feasible, res.wrench_closure, res.reason, res.margin
         T, slack = (res.tensions, res.slack) if details else (None, None)
     else:
-        w = gravity_wrench(rig) if wrenches is None else np.asarray(wrenches, float)
+        w = platform_wrench(rig) if wrenches is None else np.asarray(wrenches, float)
         if w.shape[-1:] != (3,):
             raise InputError(f"wrenches: expected shape (..., 3), got {w.shape}", "wrenches")
         feas, closure, reason, margin = feasibility4(rig, p, np.broadcast_to(w, p.shape))
@@ -245,8 +247,97 @@ def workspace_map(
                         wrench_closure=closure, margin=margin, slack=slack, inside=inside)
 
 
+@dataclass(frozen=True)
+class MotionCheck:
+    """The verdict of :func:`check_motion` on a motion (poses over time).
+
+    Attributes
+    ----------
+    ok : bool
+        Every pose can be held (inside the frame, tensions within their bounds).
+    time : float or None, s
+        First failing time (None when ok).
+    pose : tuple of float or None, (m, m, rad)
+        The pose there.
+    reason : str
+        Why it fails there ("" when ok).
+    wrench_closure_all_along : bool
+    leaves_wrench_closure_at : float or None, s
+        First time outside the wrench-closure workspace (feasible there, but one cable's
+        tension is then fixed by the statics: docs/paper-notes.md §5).
+    min_margin : float, N
+        Smallest tension margin along the motion.
+    """
+
+    ok: bool
+    time: float | None
+    pose: tuple | None
+    reason: str
+    wrench_closure_all_along: bool
+    leaves_wrench_closure_at: float | None
+    min_margin: float
+
+    def message(self, label: str = "") -> str:
+        """The one message of a refused motion (empty when ok)."""
+        if self.ok:
+            return ""
+        p = self.pose
+        head = f"{label}: " if label else ""
+        return (f"{head}the motion cannot be held at t = {self.time:.3f} s, pose "
+                f"({p[0]:.4f} m, {p[1]:.4f} m, {p[2]:.4f} rad): {self.reason}")
+
+    def error(self, label: str = "", hint: str = "") -> InfeasibleMotionError:
+        """The exception that refuses this motion (call only when not ok)."""
+        msg = self.message(label) + (f" ({hint})" if hint else "")
+        return InfeasibleMotionError(msg, time=self.time, pose=self.pose, reason=self.reason)
+
+    def as_dict(self) -> dict:
+        """JSON-ready form (the ``feasibility`` entry of a run's metrics)."""
+        out: dict = {"ok": self.ok, "wrench_closure_all_along": self.wrench_closure_all_along,
+                     "min_margin": self.min_margin}
+        if self.leaves_wrench_closure_at is not None:
+            out["leaves_wrench_closure_at"] = self.leaves_wrench_closure_at
+        if not self.ok:
+            out |= {"time": self.time, "pose": list(self.pose), "reason": self.reason}
+        return out
+
+
+def check_motion(rig: Rig, times, poses, accelerations=None, wrenches=None) -> MotionCheck:
+    """The one motion check: can the rig hold every pose of a motion?
+
+    Parameters
+    ----------
+    rig : Rig
+    times : array_like, shape (T,), s
+    poses : array_like, shape (T, 3), (m, m, rad)
+    accelerations : array_like, shape (T, 3), (m/s^2, m/s^2, rad/s^2), optional
+        Platform accelerations: their inertial wrench is added to gravity
+        (:func:`~cablescaffold.model.statics.platform_wrench`).
+    wrenches : array_like, shape (3,) or (T, 3), optional
+        The external wrench instead (default: from ``accelerations``, else gravity).
+
+    Returns
+    -------
+    MotionCheck
+    """
+    t = np.asarray(times, float).ravel()
+    p = np.asarray(poses, float).reshape(-1, 3)
+    if wrenches is None:
+        wrenches = platform_wrench(rig, accelerations)
+    ev = evaluate_poses(rig, p, wrenches, details=False)
+    k = ev.first_failure
+    closure = np.asarray(ev.wrench_closure)
+    leaves = None if np.all(closure) else float(t[int(np.flatnonzero(~closure)[0])])
+    return MotionCheck(
+        ok=k is None, time=None if k is None else float(t[k]),
+        pose=None if k is None else tuple(float(v) for v in p[k]),
+        reason="" if k is None else ev.why(k), wrench_closure_all_along=leaves is None,
+        leaves_wrench_closure_at=leaves, min_margin=float(np.min(ev.margin)))
+
+
 def check_poses(rig: Rig, times, poses, wrenches=None) -> PoseEvaluation:
-    """Refuse a motion that cannot be held: raise at its first infeasible pose.
+    """Refuse a motion that cannot be held: raise at its first infeasible pose
+    (:func:`check_motion`'s verdict and message).
 
     Parameters
     ----------
@@ -266,15 +357,7 @@ def check_poses(rig: Rig, times, poses, wrenches=None) -> PoseEvaluation:
     InfeasibleMotionError
         Naming the first failing time, pose and reason.
     """
-    ev = evaluate_poses(rig, poses, wrenches)
-    k = ev.first_failure
-    if k is not None:
-        t = float(np.asarray(times, float).ravel()[k])
-        p = np.asarray(poses, float).reshape(-1, 3)[k]
-        why = ev.why(k)
-        raise InfeasibleMotionError(
-            f"the motion cannot be held at t = {t:.3f} s, pose ({p[0]:.4f} m, {p[1]:.4f} m, "
-            f"{p[2]:.4f} rad): {why}",
-            time=t, pose=p, reason=why,
-        )
-    return ev
+    verdict = check_motion(rig, times, poses, wrenches=wrenches)
+    if not verdict.ok:
+        raise verdict.error()
+    return evaluate_poses(rig, poses, wrenches)

@@ -6,6 +6,6 @@
 from __future__ import annotations
 
 from .result import SimulationResult
-from .run import check_motion, simulate
+from .run import simulate
 
-__all__ = ["simulate", "SimulationResult", "check_motion"]
+__all__ = ["simulate", "SimulationResult"]

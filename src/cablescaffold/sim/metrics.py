@@ -7,14 +7,13 @@ import math
 import numpy as np
 from numba import njit
 
+from ..model.statics import slack as slack_mask
 from .result import SimulationResult
 
-__all__ = ["compute_metrics", "FLUCTUATION_WINDOW", "SLACK_TENSION"]
+__all__ = ["compute_metrics", "FLUCTUATION_WINDOW"]
 
 # Window of the moving mean for the current fluctuation figure, s.
 FLUCTUATION_WINDOW = 0.2
-# A cable with tension at or below this counts as slack, N.
-SLACK_TENSION = 1e-6
 
 
 @njit(cache=True, error_model="numpy")
@@ -150,7 +149,7 @@ def compute_metrics(res: SimulationResult) -> dict:
     ten = _rows(res.tensions)
     t_max = np.max(ten, axis=1)
     t_min = np.min(ten, axis=1)
-    sl = ten <= SLACK_TENSION
+    sl = slack_mask(res.rig, ten.T).T  # the one slack threshold (statics.SLACK_RTOL)
     events = np.sum(sl[:, 1:] & ~sl[:, :-1], axis=1) + sl[:, 0]
     slack_n = np.sum(sl, axis=1)
     slack = {f"cable{i + 1}": {"events": int(events[i]), "time": float(slack_n[i] * dt)}

@@ -19,48 +19,18 @@ import time
 import numpy as np
 
 from ..control import CordController, plan
-from ..errors import InfeasibleMotionError, SimulationDiverged
+from ..errors import SimulationDiverged
 from ..model.kinematics import lengths_and_rates
-from ..model.rig import GRAVITY
+from ..model.workspace import check_motion
 from ..packs import STATE
 from .loop import closed_loop
 from .metrics import compute_metrics
 from .plant import initial_state, plant_params, state_size
 from .result import SimulationResult
-from .scenario import Scenario, load_scenario
+from .scenario import load_scenario
 from .sensors import sensor_params
 
-__all__ = ["simulate", "check_motion"]
-
-
-def check_motion(scenario: Scenario, reference) -> dict:
-    """Workspace check of a planned motion (gravity + inertial wrench at every sample).
-
-    Returns
-    -------
-    dict
-        ``ok`` (bool) and, when not ok, ``time`` (s), ``pose`` (m, m, rad), ``reason``.
-    """
-    from ..model.workspace import evaluate_poses
-
-    rig = scenario.rig
-    acc = reference.acceleration
-    w = np.empty(acc.shape)  # (-m a_x, -m a_y - m g, -I alpha), column by column
-    np.multiply(-rig.mass, acc[:, 0], out=w[:, 0])
-    np.subtract(-rig.mass * acc[:, 1], rig.mass * GRAVITY, out=w[:, 1])
-    np.multiply(-rig.inertia, acc[:, 2], out=w[:, 2])
-    ev = evaluate_poses(rig, reference.pose, w, details=False)
-    k = ev.first_failure
-    out: dict = {"ok": k is None,
-                 "wrench_closure_all_along": bool(np.all(ev.wrench_closure)),
-                 "min_margin": float(np.min(ev.margin))}
-    if not np.all(ev.wrench_closure):
-        j = int(np.flatnonzero(~ev.wrench_closure)[0])
-        out["leaves_wrench_closure_at"] = float(reference.t[j])
-    if k is not None:
-        out |= {"time": float(reference.t[k]), "pose": reference.pose[k].tolist(),
-                "reason": ev.why(k)}
-    return out
+__all__ = ["simulate"]
 
 
 def simulate(scenario="paper-sim", force: bool = False, progress=None,
@@ -106,18 +76,12 @@ def simulate(scenario="paper-sim", force: bool = False, progress=None,
     ref = plan(rig, sc.trajectory, sc.rate, duration=sc.duration, controller=sc.controller,
                tension_set=sc.tension_set, pretension=sc.pretension)
     stage("plan")
-    feas = check_motion(sc, ref)
+    verdict = check_motion(rig, ref.t, ref.pose, ref.acceleration)
     stage("check")
     status = "ok"
-    if not feas["ok"]:
+    if not verdict.ok:
         if not force:
-            p = feas["pose"]
-            raise InfeasibleMotionError(
-                f"scenario '{sc.name}': the motion cannot be held at t = {feas['time']:.3f} s, "
-                f"pose ({p[0]:.4f} m, {p[1]:.4f} m, {p[2]:.4f} rad): {feas['reason']} "
-                "(use --force to run it anyway)",
-                time=feas["time"], pose=p, reason=feas["reason"],
-            )
+            raise verdict.error(f"scenario '{sc.name}'", "use --force to run it anyway")
         status = "forced"
     ctrl = CordController(rig, ref, sc.rate, sc.kp, sc.ki, sc.gain_units,
                           pwm_levels=None if sc.pwm else 0)
@@ -167,7 +131,7 @@ def simulate(scenario="paper-sim", force: bool = False, progress=None,
         t=t, pose=pose, velocity=vel, pose_ref=ref.pose, velocity_ref=ref.velocity,
         lengths=lengths_and_rates(rig, pose), lengths_ref=ref.lengths, tensions=log_T.T, q=q,
         qd=qd, voltage=volt, current=cur, duty=log_duty.T, power_mech=pm, power_elec=pe,
-        counts=log_counts.T, scenario=sc, status=status, feasibility=feas,
+        counts=log_counts.T, scenario=sc, status=status, feasibility=verdict.as_dict(),
     )
     stage("post")
     res.metrics = compute_metrics(res)

@@ -126,7 +126,7 @@ def _scene(result, fps: float, dpi: int):
         Number of frames.
     """
     from ..model.kinematics import attachment_points, platform_corners
-    from ..sim.metrics import SLACK_TENSION
+    from ..model.statics import slack
 
     rig = result.rig
     idx = _frames(result, fps)
@@ -171,7 +171,7 @@ def _scene(result, fps: float, dpi: int):
 
     def update(j):
         segs = np.stack([rig.anchors, att[j]], 1)
-        taut = T[j] > SLACK_TENSION
+        taut = ~slack(rig, T[j])
         cords.set_segments(segs[taut])
         cords.set_array(T[j][taut])
         slack_lines.set_segments(segs[~taut])

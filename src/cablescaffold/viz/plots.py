@@ -495,7 +495,8 @@ def figure_hardware(result):
 
 
 def figure_tensions(result):
-    """Tension of every cord over time, slack intervals shaded (tension <= 1e-6 N).
+    """Tension of every cord over time, slack intervals shaded
+    (:func:`cablescaffold.model.statics.slack`).
 
     Parameters
     ----------
@@ -505,7 +506,7 @@ def figure_tensions(result):
     -------
     matplotlib.figure.Figure
     """
-    from ..sim.metrics import SLACK_TENSION
+    from ..model.statics import SLACK_RTOL, slack
 
     t = result.t
     n = result.n
@@ -516,11 +517,11 @@ def figure_tensions(result):
         axs = axs[:, 0]
         top = float(np.max(T)) * 1.1 if np.max(T) > 0 else 1.0
         for i, ax in enumerate(axs):
-            slack = T[:, i] <= SLACK_TENSION
+            slack_i = slack(result.rig, T)[:, i]
             col = COLORS["cables"][i % len(COLORS["cables"])]
             ax.plot(t, T[:, i], color=col, lw=1.0, label=f"cord {i + 1}")
-            if np.any(slack):
-                ax.fill_between(t, 0, 1, where=slack, transform=ax.get_xaxis_transform(),
+            if np.any(slack_i):
+                ax.fill_between(t, 0, 1, where=slack_i, transform=ax.get_xaxis_transform(),
                                 color=COLORS["slack"], alpha=0.18, lw=0,
                                 label=f"slack ({_slack_text(result, i)})")
             ax.set_ylim(-0.03 * top, top)
@@ -529,8 +530,8 @@ def figure_tensions(result):
             _time_axis(ax, result, xlabel=(i == n - 1))
             _motion_end(ax, result)
         fig.suptitle(f"Cord tensions, {_label(result)}\nshaded: slack "
-                     f"(tension <= {SLACK_TENSION:g} N); dash-dot: end of the planned motion",
-                     fontsize=10)
+                     f"(tension within {SLACK_RTOL:g} of t_max of zero); dash-dot: end of the "
+                     "planned motion", fontsize=10)
         return fig
 
 
@@ -554,14 +555,15 @@ def draw_platform(ax, rig, pose, tensions=None, color="C3", label=None, cord_lab
     A cord whose tension is at or below the slack threshold is drawn dashed.
     """
     from ..model.kinematics import attachment_points, platform_corners
-    from ..sim.metrics import SLACK_TENSION
+    from ..model.statics import slack as slack_mask
 
     c = platform_corners(rig, pose)
     ax.fill(c[:, 0], c[:, 1], facecolor="white", edgecolor=color, lw=1.2, alpha=0.9,
             zorder=5, label=label)
     att = attachment_points(rig, pose)
+    loose = None if tensions is None else slack_mask(rig, tensions)
     for i, (a, p) in enumerate(zip(rig.anchors, att, strict=True)):
-        slack = tensions is not None and tensions[i] <= SLACK_TENSION
+        slack = loose is not None and bool(loose[i])
         ax.plot([a[0], p[0]], [a[1], p[1]], color="0.1", lw=0.7, alpha=0.7,
                 ls=(0, (3, 2)) if slack else "-", zorder=4,
                 label=cord_label if i == 0 else None)
