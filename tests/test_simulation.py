@@ -456,7 +456,7 @@ def test_step_response_winch_loop_dominates_the_cord():
 
 @pytest.mark.filterwarnings("ignore::UserWarning")
 def test_winch_loop_stability_margins():
-    """DESIGN item 8: the paper's gains with the reflected rotor inertia and back-EMF: check
+    """docs/paper-notes.md §8: the paper's gains with the reflected rotor inertia and back-EMF: check
     the sampled winch loop's margins (python-control), not hope."""
     ct = pytest.importorskip("control")
     i = 0

@@ -185,7 +185,7 @@ def test_closest_projects_an_infeasible_previous(pose, prev):
 
 
 # --------------------------------------------------------------------------------------------
-# which cable is slack (DESIGN.md item 3)
+# which cable is slack (docs/paper-notes.md §3)
 # --------------------------------------------------------------------------------------------
 
 
@@ -219,7 +219,7 @@ def test_batch_slack_cables():
 
 
 # --------------------------------------------------------------------------------------------
-# wrench closure and the paper's test-2 end pose (DESIGN.md item 5)
+# wrench closure and the paper's test-2 end pose (docs/paper-notes.md §5)
 # --------------------------------------------------------------------------------------------
 
 

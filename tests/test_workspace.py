@@ -58,7 +58,7 @@ def test_theta0_map_centre_feasible_and_outside_frame_infeasible():
     # the centre and its surroundings are feasible
     centre = (np.abs(X - 0.3) <= 0.1) & (np.abs(Y - 0.35) <= 0.15)
     assert m.feasible[centre].all() and m.wrench_closure[centre].all()
-    # slack cable (DESIGN.md item 3): 4 in the left half, 3 in the right half
+    # slack cable (docs/paper-notes.md §3): 4 in the left half, 3 in the right half
     left = m.feasible & (X < 0.3 - 1e-9)
     right = m.feasible & (X > 0.3 + 1e-9)
     assert np.all(m.slack[left] == 4) and np.all(m.slack[right] == 3)

@@ -24,8 +24,8 @@ from typing import Any
 
 from .errors import InputError, RigError
 from .model.rig import Rig, load_rig
+from .version import __version__
 
-__version__ = "0.1.0"
 __all__ = ["Rig", "load_rig", "simulate", "InputError", "RigError", "__version__"]
 
 # subpackages and top-level modules, loaded on first use

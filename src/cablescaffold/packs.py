@@ -105,9 +105,13 @@ class Pack:
         What the pack is (the first line of the named tuple's docstring).
     c_name : str, optional
         Name of the C struct (default ``cs_<name>_t`` in snake case).
+    table_name : str, optional
+        Name of a second named tuple with the same fields as tables, one row per control
+        period (:meth:`table`).
     """
 
-    def __init__(self, name: str, fields, doc: str, c_name: str | None = None):
+    def __init__(self, name: str, fields, doc: str, c_name: str | None = None,
+                 table_name: str | None = None):
         self.name = name
         self.fields = tuple(fields)
         names = [f.name for f in self.fields]
@@ -121,6 +125,8 @@ class Pack:
         self.names: tuple[str, ...] = tuple(names)
         self._name_set = frozenset(names)
         self.type = _named_tuple(name, self.fields, doc)
+        self.table_type = None if table_name is None else _named_tuple(
+            table_name, self.fields, f"{doc} As tables, one row per control period.")
         snake = "".join("_" + c.lower() if c.isupper() else c for c in name).lstrip("_")
         self.c_name = c_name or f"cs_{snake}_t"
 
@@ -182,9 +188,11 @@ class Pack:
         return self.type(**out)
 
     def table(self, rows: int, n: int, **values):
-        """The named tuple with every field a table ``(rows, n)`` (one row per period)."""
+        """The table named tuple (:attr:`table_type`): every field ``(rows, n)``."""
+        if self.table_type is None:
+            raise ValueError(f"pack {self.name} has no table form")
         self._check_names(values)
-        return self.type(**{f.name: self._array(f, values[f.name], n, rows)
+        return self.table_type(**{f.name: self._array(f, values[f.name], n, rows)
                             for f in self.fields})
 
     def zeros(self, n: int):
@@ -334,7 +342,8 @@ REFERENCE = Pack("ReferenceRow", [
     _f("current_ff", "cable", "A", "feed-forward current (set point of a tension-held cable)"),
     _f("rate", "cable", "rad/s", "reference pulley speed (positive winds in)"),
     _f("mode", "cable", "1", "0: length control, 1: tension (current) control", dtype="u8"),
-], "One control period of the reference: what a host streams per set point.")
+], "One control period of the reference: what a host streams per set point.",
+   table_name="ReferenceTables")
 
 CONTROLLER_STATE = Pack("ControllerState", [
     _f("integ", "cable", "m*s", "integral of the length error"),
@@ -354,8 +363,7 @@ ControllerParams = CONTROLLER.type
 ReferenceRow = REFERENCE.type
 ControllerState = CONTROLLER_STATE.type
 # the reference as tables, one row per control period: the same fields, shapes (K, n)
-ReferenceTables = _named_tuple("ReferenceTables", REFERENCE.fields,
-                               "The reference rows of a whole plan, tables (K, n).")
+ReferenceTables = REFERENCE.table_type
 
 
 # --------------------------------------------------------------------------------------------

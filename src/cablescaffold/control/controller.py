@@ -27,9 +27,9 @@ Controllers (one compiled kernel, :func:`controller_update`, configured three wa
     runs a current loop on the current that holds ``tension_set`` plus its winch's inertia,
     viscous and dry friction, with the back-EMF fed forward from the planned speed, so it does
     not fight the other three. Where the pose stays in the wrench-closure workspace it does not
-    go slack (paper-test1: none, against 3 slack events of the plain PI); outside it (the end of
+    go slack (paper-test1: none, against 4 slack events of the plain PI); outside it (the end of
     paper-test2) no distribution keeps every cable above ``tension_set`` and cables touch zero.
-    The dry friction at the pulley (0.1 N*m on the paper rig, 4 N of cord tension) is what
+    The dry friction at the pulley (1.08 N*m on the paper rig, 43 N of cord tension) is what
     limits the accuracy of a tension held through the motor current.
 
 Gain units (the paper's Table 1 gives none; docs/paper-notes.md §7): internally ``Kp`` in V/m and

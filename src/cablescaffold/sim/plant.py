@@ -38,7 +38,7 @@ from ..model.kinematics import cable_lengths, geometry
 from ..model.rig import GRAVITY, Rig
 from ..model.winch import motor_current, required_torque, winch_params
 from ..packs import PLANT, STATE, PlantParams
-from .state import i_current, i_q, i_qd
+from .state import I_OMEGA, I_THETA, I_VX, I_VY, I_X, I_Y, i_current, i_q, i_qd
 
 __all__ = [
     "PlantParams",
@@ -111,7 +111,7 @@ def derivative(X, V, P, dX, T):
     (paper-sim's figures move by under 3e-12 relative), and about 6 % off a step.
     """
     n = P.anchors.shape[0]
-    x, y, th, vx, vy, om = X[0], X[1], X[2], X[3], X[4], X[5]
+    x, y, th, vx, vy, om = X[I_X], X[I_Y], X[I_THETA], X[I_VX], X[I_VY], X[I_OMEGA]
     cs = math.cos(th)
     sn = math.sin(th)
     fx = 0.0
@@ -150,13 +150,13 @@ def derivative(X, V, P, dX, T):
         dX[i_q(n, i)] = qd
         dX[i_qd(n, i)] = (tau + tf) * P.J_inv[i]
         dX[i_current(n, i)] = (V[i] - P.R[i] * cur - P.Ke[i] * P.N[i] * qd) * P.L_inv[i]
-    dX[0] = vx
-    dX[1] = vy
-    dX[2] = om
+    dX[I_X] = vx
+    dX[I_Y] = vy
+    dX[I_THETA] = om
     m_inv = 1.0 / P.mass
-    dX[3] = fx * m_inv
-    dX[4] = fy * m_inv
-    dX[5] = mz / P.inertia
+    dX[I_VX] = fx * m_inv
+    dX[I_VY] = fy * m_inv
+    dX[I_OMEGA] = mz / P.inertia
 
 
 def initial_state(rig: Rig, pose, tensions) -> tuple[np.ndarray, np.ndarray]:

@@ -1,14 +1,14 @@
 """Closed-loop simulation: scenario -> :class:`SimulationResult`.
 
-The loop runs at the control rate: sample the sensors (encoder counts, currents), run the
-controller (:func:`cablescaffold.control.controller_step`), hold the PWM duties (zero-order
-hold) while the plant (:func:`cablescaffold.dynamics.rk4_step`) takes ``rate * step``
-Runge-Kutta steps. The whole loop is compiled; it calls the same kernels as the Python
-objects ``CordController`` and ``Plant``.
-
-Before running, the planned motion is checked against the workspace (tensions within bounds
-all along, inertial wrench included): an infeasible motion is refused with its first failing
-time and pose, unless ``force=True``, in which case it runs and the result is flagged.
+:func:`simulate` plans the references (:func:`cablescaffold.control.reference.plan`), checks
+the motion (:func:`cablescaffold.model.workspace.check_motion`: tensions within bounds all
+along, inertial wrench included; an infeasible motion is refused with its first failing time
+and pose, unless ``force=True``, in which case it runs and the result is flagged), builds the
+packs of the plant, sensors and controller, and runs the compiled closed loop
+(:func:`cablescaffold.sim.loop.closed_loop`): per control period it samples the sensors, runs
+the controller, and holds the PWM duties (zero-order hold) while the plant takes
+``period / step`` Runge-Kutta steps. The loop calls the same kernels as the Python objects
+``CordController`` and ``Plant`` (tests/test_speed_paths.py checks they agree bit for bit).
 """
 
 from __future__ import annotations

@@ -10,10 +10,11 @@ from numba import njit
 
 from ..packs import STATE
 
-__all__ = ["X", "Y", "THETA", "VX", "VY", "OMEGA", "i_q", "i_qd", "i_current", "STATE"]
+__all__ = ["I_X", "I_Y", "I_THETA", "I_VX", "I_VY", "I_OMEGA", "i_q", "i_qd", "i_current",
+           "STATE"]
 
-X, Y, THETA, VX, VY, OMEGA = (STATE.start(k, 0) for k in ("x", "y", "theta", "vx", "vy",
-                                                           "omega"))
+# indices of the platform's entries
+I_X, I_Y, I_THETA, I_VX, I_VY, I_OMEGA = (STATE.start(k, 0) for k in STATE.platform)
 _NP = len(STATE.platform)
 _Q, _QD, _I = (STATE.per_cable.index(k) for k in ("q", "qd", "current"))
 

@@ -201,7 +201,7 @@ def build_report(tables: dict | None = None, progress=None) -> str:
     -------
     str
     """
-    from .. import __version__
+    from ..version import __version__
     from ..model.workspace import workspace_map
     from .paper import paper_tables
     from .plots import FIGURES, figure_kinds, plot, plot_workspace
