@@ -4,8 +4,11 @@
    1 kHz, plant RK4 at 1 ms, everything logged): wall time, best of many repeats, and the
    real-time factor (target >= 1000x), with the share of each stage.
 2. The first call in a fresh process (import included), with numba's on-disk cache warm and
-   cleared (target < 5 s), and whether the compiled loop (``sim._run_4``, ``sim._run``
+   cleared (target < 5 s), and whether the compiled loop (``sim.loop._run_4``, the loop
    specialised to four cables) was loaded from the cache.
+1b. With ``--baseline DIR`` (a checkout of an earlier commit, e.g. ``git worktree add DIR
+   HEAD~1``): the warm whole run of that checkout and of this one, timed in alternating fresh
+   processes on the same machine, and their ratio (target: within 5 %).
 3. Side by side on paper-sim, whole runs: (a) the plant as a plain numpy right-hand side under
    ``scipy.integrate.solve_ivp`` (RK45, rtol 1e-6) with a Python PI controller
    (baseline_scipy.py), (b) MuJoCo stepping the platform on four tension-only tendons at the
@@ -52,14 +55,58 @@ COLD_CODE = """
 import json, time
 t0 = time.perf_counter()
 import cablescaffold
-from cablescaffold import sim
+from cablescaffold.sim import loop
 res = cablescaffold.simulate("paper-sim")
 t1 = time.perf_counter()
-st = sim._run_4.stats  # the compiled closed loop for four cables (the paper rig)
+st = loop._run_4.stats  # the compiled closed loop for four cables (the paper rig)
 print(json.dumps({"first_call": t1 - t0, "hits": sum(st.cache_hits.values()),
                   "misses": sum(st.cache_misses.values()), "cache": st.cache_path,
                   "rms_l1": res.metrics["rms_error"]["l1"]}))
 """
+
+
+WARM_CODE = """
+import json, sys, time
+import cablescaffold
+try:
+    from cablescaffold.sim.scenario import load_scenario
+except ImportError:  # a checkout from before the subpackages
+    from cablescaffold.scenario import load_scenario
+sc = load_scenario("paper-sim")
+cablescaffold.simulate(sc)
+ts = []
+for _ in range(int(sys.argv[1])):
+    t0 = time.perf_counter()
+    cablescaffold.simulate(sc)
+    ts.append(time.perf_counter() - t0)
+print(json.dumps(ts))
+"""
+
+
+def warm_runs(src: Path, repeats: int) -> list[float]:
+    """Warm whole paper-sim runs in a fresh process importing the package from ``src``."""
+    env = {**os.environ, "PYTHONPATH": str(src)}
+    out = subprocess.run([sys.executable, "-c", WARM_CODE, str(repeats)], capture_output=True,
+                         text=True, env=env, check=True, cwd=tempfile.gettempdir()).stdout
+    return json.loads(out.strip().splitlines()[-1])
+
+
+def against_baseline(baseline: Path, rounds: int = 4, repeats: int = 40) -> None:
+    """Section 1b: this checkout against ``baseline`` in alternating fresh processes."""
+    ours_src = Path(cablescaffold.__file__).resolve().parents[1]
+    base_src = baseline / "src"
+    ours, base = [], []
+    for _ in range(rounds):
+        base += warm_runs(base_src, repeats)
+        ours += warm_runs(ours_src, repeats)
+    b, o = min(base), min(ours)
+    bm, om = statistics.median(base), statistics.median(ours)
+    print(f"1b. against the baseline checkout {baseline} ({rounds} alternating rounds of "
+          f"{repeats} warm runs)")
+    report("   baseline: best (median)", f"{b * 1e3:.2f} ({bm * 1e3:.2f}) ms", None, None)
+    report("   this checkout: best (median)", f"{o * 1e3:.2f} ({om * 1e3:.2f}) ms", None, None)
+    report("   ratio this / baseline, best", f"{o / b:.3f}", "<= 1.05", o / b <= 1.05)
+    report("   ratio this / baseline, median", f"{om / bm:.3f}", None, None)
 
 
 def timed(fn, repeats: int) -> list[float]:
@@ -91,7 +138,7 @@ def cold_call(env_extra: dict) -> dict:
     return rec
 
 
-def main() -> None:
+def main(baseline: Path | None = None) -> None:
     import mujoco
     import numba
     import scipy
@@ -134,11 +181,15 @@ def main() -> None:
            None)
     names = {"load": "load_scenario (built-in, parsed once per process)",
              "plan": "plan (trajectory, lengths, rates)", "check": "workspace check",
-             "setup": "controller, plant, logs", "loop": "compiled closed loop (sim._run_4)",
+             "setup": "packs: controller, plant, sensors, logs",
+             "loop": "compiled closed loop (sim.loop._run_4)",
              "post": "result arrays (lengths, power)", "metrics": "metrics"}
     print("   stages (median of 20 runs, simulate(..., timings=...)):")
     for key, label in names.items():
         report(f"     {label}", f"{statistics.median(stages[key]) * 1e3:.2f} ms", None, None)
+
+    if baseline is not None:
+        against_baseline(baseline)
 
     # 2. cold first call
     print("2. first call in a fresh process (import + simulate), numba on-disk cache")
@@ -217,4 +268,11 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    main()
+    import argparse
+
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--baseline", type=Path, help="a checkout of an earlier commit (section 1b)")
+    args = ap.parse_args()
+    if args.baseline is not None and not (args.baseline / "src" / "cablescaffold").is_dir():
+        ap.error(f"--baseline: {args.baseline} has no src/cablescaffold")
+    main(args.baseline)

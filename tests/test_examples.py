@@ -52,4 +52,11 @@ def test_compare_controllers(controller_table, controller):
     assert controller in rows
     cells = rows[controller]
     assert len(cells) >= 8  # name, six RMS errors, slack
-    assert all(float(v) >= 0 for v in cells[1:7])
+    # the printed figures are the simulation's, rounded to the printed micrometre
+    from cablescaffold import simulate
+    from cablescaffold.sim.scenario import load_scenario
+
+    sc = load_scenario("paper-test1").with_(duration=2.0, controller=controller)
+    rms = simulate(sc).metrics["rms_error"]
+    for cell, key in zip(cells[1:7], ("l1", "l2", "l3", "l4", "x", "y"), strict=True):
+        assert float(cell) == pytest.approx(rms[key] * 1e3, abs=5e-4), key

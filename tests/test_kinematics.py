@@ -40,7 +40,8 @@ accelerations = st.tuples(
 
 
 def hand_lengths(pose):
-    """Cable lengths written out for the paper rig, corner by corner (docs/conventions.md, cord table)."""
+    """Cable lengths written out for the paper rig, corner by corner (docs/conventions.md,
+    cord table)."""
     x, y, th = pose
     A, B, a, b = 0.70, 0.60, 0.028, 0.158
     c, s = math.cos(th), math.sin(th)

@@ -59,7 +59,8 @@ def test_passive_dynamics_agree_with_mujoco(pose, t_min, dp):
     assert np.max(np.abs(data.ten_length - kin.cable_lengths(RIG, X0[POSE]))) < 1e-12
 
     plant = Plant(rig_variant(RIG, cA=0.0, J=1e9, tau0=0.0), X0, l0, h=H)
-    V = RIG.resistance * X0[STATE.slice("current", N)]  # holds the initial currents (irrelevant at J = 1e9)
+    # holds the initial currents (irrelevant at J = 1e9)
+    V = RIG.resistance * X0[STATE.slice("current", N)]
     # same forces at the same state: MuJoCo's passive generalised force (tendon springs only)
     # is W T for our coordinates (x, y, theta); to rounding of k (L - l0), ~1e-13 N
     T0 = np.empty(N)

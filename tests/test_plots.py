@@ -6,6 +6,7 @@ looking at them (see the report), here only that each is built with labelled axe
 
 from __future__ import annotations
 
+import re
 import subprocess
 import sys
 
@@ -30,6 +31,11 @@ def short_test2():
     return simulate(load_scenario("paper-test2").with_(duration=2.0), force=True)
 
 
+# the units the figures may label an axis with (SI, or mm/mrad/cm on error axes)
+UNITS = {"m", "mm", "cm", "rad", "mrad", "deg", "m/s", "rad/s", "N", "A", "V", "W", "s",
+         "1", "N*m", "m/s^2", "%"}
+
+
 @pytest.mark.parametrize("kind", list(FIGURES))
 def test_every_kind_has_titles_and_labelled_axes(short_test2, kind):
     fig = plot(short_test2, kind)
@@ -41,7 +47,21 @@ def test_every_kind_has_titles_and_labelled_axes(short_test2, kind):
         for ax in axes:
             if ax.get_ylabel() == "" and ax.get_xlabel() == "":
                 continue  # colour bars
-            assert "(" in ax.get_ylabel(), f"no unit on {ax.get_ylabel()!r}"
+            unit = re.search(r"\(([^()]+)\)\s*$", ax.get_ylabel())
+            assert unit, f"no unit on {ax.get_ylabel()!r}"
+            assert unit.group(1) in UNITS, f"unit {unit.group(1)!r} of {ax.get_ylabel()!r}"
+    finally:
+        plt.close(fig)
+
+
+def test_tension_figure_draws_the_logged_tensions(short_test2):
+    fig = plot(short_test2, "tensions")
+    try:
+        axes = [ax for ax in fig.axes if ax.lines]
+        assert len(axes) == short_test2.n
+        for i, ax in enumerate(axes):
+            np.testing.assert_array_equal(ax.lines[0].get_xdata(), short_test2.t)
+            np.testing.assert_array_equal(ax.lines[0].get_ydata(), short_test2.tensions[:, i])
     finally:
         plt.close(fig)
 

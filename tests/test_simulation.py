@@ -183,7 +183,14 @@ def test_builtin_scenario_runs_with_documented_arrays(name):
         assert np.all(np.isfinite(getattr(res, field))), field
     for key in ("rms_error", "max_error"):
         assert set(res.metrics[key]) == METRIC_KEYS
-        assert all(v >= 0 and math.isfinite(v) for v in res.metrics[key].values())
+    # the figures are those of the logged arrays (computed here with plain numpy; the
+    # compiled reduction sums in order: 1e-12 relative covers the rounding of 1e4 terms)
+    err = np.column_stack([res.lengths - res.lengths_ref, res.pose - res.pose_ref])
+    names = [f"l{i + 1}" for i in range(N)] + ["x", "y", "theta"]
+    for j, k in enumerate(names):
+        assert res.metrics["rms_error"][k] == pytest.approx(
+            math.sqrt(np.mean(err[:, j] ** 2)), rel=1e-12)
+        assert res.metrics["max_error"][k] == np.max(np.abs(err[:, j]))
     assert res.status == "ok"
     # physical ranges: cables never push; PWM duty within [-1, 1] (exactly: clipped)
     assert np.min(res.tensions) >= 0.0
@@ -456,8 +463,8 @@ def test_step_response_winch_loop_dominates_the_cord():
 
 @pytest.mark.filterwarnings("ignore::UserWarning")
 def test_winch_loop_stability_margins():
-    """docs/paper-notes.md §8: the paper's gains with the reflected rotor inertia and back-EMF: check
-    the sampled winch loop's margins (python-control), not hope."""
+    """docs/paper-notes.md §8: the paper's gains with the reflected rotor inertia and back-EMF:
+    check the sampled winch loop's margins (python-control), not hope."""
     ct = pytest.importorskip("control")
     i = 0
     J, c = RIG.winch_inertia[i], RIG.viscous_damping[i]
