@@ -240,3 +240,41 @@ def test_ik_outside_the_frame_warns():
     assert proc.stderr.strip() == "warning: the platform leaves the 0.6 x 0.7 m frame at this pose"
     assert run_json("ik", "0.01", "0.3", "0")["inside_frame"] is False
     assert run_json("ik", "0.3", "0.3", "0")["inside_frame"] is True
+
+
+# --------------------------------------------------------------------------------------------
+# simulate: the files written, by content (atomic writes leave no temporaries)
+# --------------------------------------------------------------------------------------------
+
+
+def test_simulate_writes_complete_csv_and_metrics(tmp_path):
+    import csv
+
+    from cablescaffold.sim import simulate
+    from cablescaffold.sim.scenario import load_scenario
+
+    sc = load_scenario("paper-sim").with_(duration=0.5)
+    path = tmp_path / "short.toml"
+    d = sc.to_dict()
+    path.write_text(
+        f'name = "short"\nrig = "paper"\nduration = 0.5\n[trajectory]\n'
+        f'type = "trapezoid"\nstart = {d["trajectory"]["start"]}\n'
+        f'goal = {d["trajectory"]["goal"]}\nv_max = 0.05\na_max = 0.1\n'
+        '[controller]\npwm = false\n[sensors]\nencoder = "ideal"\n[plant]\nstep = 1e-3\n',
+        encoding="utf-8")
+    out = tmp_path / "out"
+    result = json.loads(run("simulate", str(path), "--out", str(out), "--no-figures", "--json"))
+    assert sorted(p.name for p in out.iterdir()) == ["metrics.json", "timeseries.csv"]
+    expected = simulate(path)
+    with (out / "timeseries.csv").open(newline="") as f:
+        rows = list(csv.reader(f))
+    header, body = rows[0], rows[1:]
+    assert header[:4] == ["t", "x", "y", "theta"] and "tension4" in header
+    assert len(body) == expected.t.size == 501
+    np.testing.assert_array_equal([float(r[0]) for r in body], expected.t)
+    np.testing.assert_array_equal([float(r[header.index("l3")]) for r in body],
+                                  expected.lengths[:, 2])
+    metrics = json.loads((out / "metrics.json").read_text())
+    assert metrics["rms_error"] == expected.metrics["rms_error"]
+    assert result["rms_error"] == metrics["rms_error"]
+    assert result["files"] == [str(out / "timeseries.csv"), str(out / "metrics.json")]

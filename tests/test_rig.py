@@ -107,7 +107,8 @@ def test_paper_table1_values():
     np.testing.assert_array_equal(rig.pulley_radius, [0.025] * 4)  # r
     np.testing.assert_array_equal(rig.pulley_inertia, [3.125e-5] * 4)  # I
     assert rig.n == 4
-    # anchors at the frame corners, attachments at the platform corners (DESIGN.md table)
+    # anchors at the frame corners, attachments at the platform corners (docs/conventions.md,
+    # cord table)
     np.testing.assert_array_equal(rig.anchors, [[0, 0.7], [0.6, 0.7], [0, 0], [0.6, 0]])
     np.testing.assert_array_equal(
         rig.attachments, [[-0.079, 0.014], [0.079, 0.014], [-0.079, -0.014], [0.079, -0.014]]
@@ -304,9 +305,9 @@ BAD_RIGS = [
     pytest.param(replace_section("frame", 3), r"frame: expected a table", "frame",
                  id="section-not-table"),
     pytest.param(setv("platform", "mass", "0.1"),
-                 r"platform\.mass: expected a number, got string", "platform.mass",
+                 r"platform\.mass: expected a number in kg, got string", "platform.mass",
                  id="string-for-number"),
-    pytest.param(setv("frame", "width", True), r"frame\.width: expected a number, got boolean",
+    pytest.param(setv("frame", "width", True), r"frame\.width: expected a number in m, got boolean",
                  "frame.width", id="bool-for-number"),
     pytest.param(setv("encoder", "counts_per_rev", True),
                  r"encoder\.counts_per_rev: expected an integer, got boolean",
@@ -319,7 +320,7 @@ BAD_RIGS = [
     pytest.param(setv(None, "name", 5), r"name: expected a string", "name",
                  id="name-not-string"),
     pytest.param(setv("cables", "stiffness", [1000.0, "stiff", 1000.0, 1000.0]),
-                 r"cables\.stiffness: expected a number, got string", "cables.stiffness",
+                 r"cables\.stiffness: expected a number in N, got string", "cables.stiffness",
                  id="string-in-per-cable-list"),
     pytest.param(setv("cables", "anchors", "corners"),
                  r"cables\.anchors: expected a list of \[x, y\] pairs", "cables.anchors",
@@ -377,6 +378,13 @@ BAD_RIGS = [
     # geometry
     pytest.param(edit_points("anchors", 1, [0.0, 0.7]), r"cables 1 and 2 share the anchor",
                  "cables.anchors", id="coincident-anchors"),
+    pytest.param(edit_points("attachments", 1, [-0.079, 0.014]),
+                 r"cables 1 and 2 share the attachment point", "cables.attachments",
+                 id="coincident-attachments"),
+    pytest.param(setv("winch", "gear_ratio", 1e200), r"winch inertia .* overflows",
+                 "winch.gear_ratio", id="derived-overflow"),
+    pytest.param(setv("encoder", "counts_per_rev", 2**40), r"does not fit a 32-bit integer",
+                 "encoder.counts_per_rev", id="int-too-large-for-C"),
     pytest.param(edit_points("anchors", 1, [0.7, 0.7]), r"anchor 2 at .* lies outside the",
                  "cables.anchors", id="anchor-outside-frame"),
     pytest.param(setv("platform", "width", 0.61), r"platform: .* does not fit inside",

@@ -9,13 +9,16 @@ from __future__ import annotations
 
 import json
 import math
+import os
 import sys
+import warnings
 from pathlib import Path
 from typing import Annotated
 
 import typer
 
-from .errors import InputError
+from . import validate as V
+from .errors import InputError, SimulationDiverged, UsageError
 
 app = typer.Typer(
     name="cablescaffold",
@@ -41,18 +44,28 @@ YArg = Annotated[str, typer.Argument(help="Platform y, m.")]
 ThetaArg = Annotated[str, typer.Argument(help="Platform angle, rad (deg with --deg).")]
 
 
-class UsageError(InputError):
-    """A command-line value that cannot be used."""
+# Longest command-line number, characters (a float needs at most ~30; Python's int parsing of
+# longer digit strings is quadratic and refused past 4300 digits anyway).
+MAX_NUMBER_CHARS = 100
+# Most poses a workspace map evaluates: the largest single-angle grid (4000 x 4000, ~20 s);
+# an angle range multiplies the grid by its angle count.
+MAX_WORKSPACE_POSES = 4000 * 4000
 
 
-def _number(text: str, name: str) -> float:
+def _number(text: str, name: str, **bounds) -> float:
+    """A command-line number: finite (``1e400`` overflows to inf and is refused), within
+    ``bounds`` (keywords of :func:`cablescaffold.validate.number`)."""
+    if len(text) > MAX_NUMBER_CHARS:
+        raise UsageError(f"{name}: expected a number, got {len(text)} characters", name)
     try:
         v = float(text)
     except ValueError:
-        raise UsageError(f"{name}: expected a number, got {text!r}") from None
+        raise UsageError(f"{name}: expected a number, got {V.short_repr(text)}", name) from None
     if not math.isfinite(v):
-        raise UsageError(f"{name}: must be finite, got {text!r}")
-    return v
+        raise UsageError(f"{name}: must be finite, got {V.short_repr(text)}"
+                         + (" (too large for a floating-point number)" if not math.isnan(v)
+                            and "inf" not in text.lower() else ""), name)
+    return V.number(name, v, error=UsageError, **bounds)
 
 
 def _load(rig: str):
@@ -66,8 +79,23 @@ def _emit_json(obj) -> None:
 
 
 def _pose_args(x: str, y: str, theta: str, deg: bool) -> list[float]:
+    # check the numbers first, so that a bad one is reported before the rig is loaded
     th = _number(theta, "THETA")
-    return [_number(x, "X"), _number(y, "Y"), math.radians(th) if deg else th]
+    pose = [_number(x, "X"), _number(y, "Y"), math.radians(th) if deg else th]
+    if not math.isfinite(pose[2]):
+        raise UsageError(f"THETA: {theta} deg overflows in radians", "THETA")
+    return pose
+
+
+def _finite_result(values, what: str) -> None:
+    """Refuse to print a result that overflowed (a pose far beyond any frame)."""
+    import numpy as np
+
+    with np.errstate(all="ignore"):
+        ok = bool(np.all(np.isfinite(np.asarray(values, dtype=float))))
+    if not ok:
+        raise UsageError(f"X, Y: the pose is so far from the frame that the {what} overflow "
+                         "(are the coordinates in metres?)", "X")
 
 
 @app.command(context_settings=NUMERIC)
@@ -82,9 +110,10 @@ def ik(
     """Cable lengths for a pose (inverse kinematics)."""
     from .model.kinematics import cable_lengths, inside_frame
 
-    r = _load(rig)
     pose = _pose_args(x, y, theta, deg)
+    r = _load(rig)
     lengths = cable_lengths(r, pose)
+    _finite_result(lengths, "cable lengths")
     inside = bool(inside_frame(r, pose))
     if as_json:
         _emit_json({"pose": pose, "lengths": lengths.tolist(), "inside_frame": inside})
@@ -112,29 +141,35 @@ def fk(
     """Pose from cable lengths (forward kinematics, least squares over all given)."""
     from .model.kinematics import forward_kinematics
 
-    r = _load(rig)
     vals = [_number(v, f"L{i}") for i, v in enumerate(lengths, start=1)]
+    V.number("--tol", tol, "m", error=UsageError, positive=True)
+    r = _load(rig)
+    if len(vals) > 4 * r.n:
+        raise UsageError(f"lengths: expected {r.n} lengths, got {len(vals)}", "lengths")
     sel = None
     if cables is not None:
-        try:
-            sel = [int(c) - 1 for c in cables.split(",") if c.strip()]
-        except ValueError:
-            raise UsageError(f"--cables: expected numbers like 1,2,3, got {cables!r}") from None
+        parts = [c.strip() for c in V.string("--cables", cables, error=UsageError,
+                                             max_len=MAX_NUMBER_CHARS).split(",")]
+        if not all(c.isdigit() and len(c) <= 9 for c in parts if c):
+            raise UsageError(f"--cables: expected numbers like 1,2,3, got "
+                             f"{V.short_repr(cables)}", "--cables")
+        sel = [int(c) - 1 for c in parts if c]
         if any(c < 0 or c >= r.n for c in sel):
-            raise UsageError(f"--cables: cable numbers must be 1..{r.n}")
+            raise UsageError(f"--cables: cable numbers must be 1..{r.n}", "--cables")
+        if len(sel) != len(vals):
+            raise UsageError(f"--cables: names {len(sel)} cables but {len(vals)} lengths are "
+                             "given", "--cables")
     elif len(vals) != r.n:
         raise UsageError(
-            f"expected {r.n} lengths for rig '{r.name}', got {len(vals)} "
-            "(or name the cables with --cables)"
+            f"lengths: expected {r.n} lengths for rig '{r.name}', got {len(vals)} "
+            "(or name the cables with --cables)", "lengths"
         )
-    if not math.isfinite(tol) or tol <= 0:
-        raise UsageError(f"--tol: must be positive, got {tol}")
     res = forward_kinematics(r, vals, cables=sel, tol=tol)
     pose = res.pose.tolist()
     if not bool(res.consistent):
         raise InputError(
             f"lengths: no pose fits these cable lengths (RMS residual {float(res.rms):.3g} m "
-            f"> tolerance {tol:.3g} m)"
+            f"> tolerance {tol:.3g} m)", "lengths"
         )
     if as_json:
         _emit_json({"pose": pose, "lengths": vals, "residual": res.residual.tolist(),
@@ -161,12 +196,15 @@ def tensions(
 
     if method not in ("min", "mid"):
         if method in METHODS:
-            raise UsageError("--method: 'closest' needs a previous solution; use min or mid")
-        raise UsageError(f"--method: must be min or mid, got {method!r}")
-    r = _load(rig)
+            raise UsageError("--method: 'closest' needs a previous solution; use min or mid",
+                             "--method")
+        raise UsageError(f"--method: must be min or mid, got {V.short_repr(method)}",
+                         "--method")
     pose = _pose_args(x, y, theta, deg)
+    r = _load(rig)
     from .model.statics import tensions as solve
 
+    _finite_result(cable_lengths(r, pose), "cable lengths")
     res = solve(r, pose, method=method)
     ev = evaluate_poses(r, pose)
     feasible = bool(ev.feasible)
@@ -214,15 +252,25 @@ def workspace(
         th = math.radians(th)
         th_max = None if th_max is None else math.radians(th_max)
     if resolution < 2 or resolution > 4000:
-        raise UsageError(f"--resolution: must be 2..4000, got {resolution}")
+        raise UsageError(f"--resolution: must be 2..4000, got {V.short_repr(resolution)}",
+                         "--resolution")
     if out.suffix.lower() != ".png":
-        raise UsageError(f"--out: expected a .png file name, got '{out}'")
+        raise UsageError(f"--out: expected a .png file name, got '{V.clip(out, 200)}'",
+                         "--out")
     if not out.parent.exists():
-        raise UsageError(f"--out: folder '{out.parent}' does not exist")
+        raise UsageError(f"--out: folder '{V.clip(out.parent, 200)}' does not exist", "--out")
+    V.check_writable(out, "--out", error=UsageError, is_dir=False)
     if th_max is not None and th_max < th:
-        raise UsageError("--theta-max: must not be below --theta")
+        raise UsageError("--theta-max: must not be below --theta", "--theta-max")
+    import inspect
+
     from .model.workspace import workspace_map
 
+    angles = inspect.signature(workspace_map).parameters["n_theta"].default if th_max is not None \
+        else 1
+    V.budget("--resolution", resolution**2 * angles, MAX_WORKSPACE_POSES,
+             f"pose evaluations ({resolution} x {resolution} grid at {angles} angle(s))",
+             error=UsageError)
     r = _load(rig)
     wmap = (workspace_map(r, theta=th, resolution=resolution) if th_max is None
             else workspace_map(r, theta_range=(th, th_max), resolution=resolution))
@@ -256,18 +304,12 @@ def simulate(
     as_json: JsonOpt = False,
 ) -> None:
     """Run a closed-loop simulation and write its time series, metrics and figures."""
-    from .sim.scenario import load_scenario
+    from .sim.scenario import load_scenario, scenario_from_dict
 
+    V.check_writable(out, "--out", error=UsageError)  # before any work
     sc = load_scenario(scenario)
     if rig is not None:
-        from dataclasses import replace
-
-        from .sim.scenario import scenario_from_dict
-
         sc = scenario_from_dict(sc.to_dict(), rig=_load(rig), source=sc.source)
-        sc = replace(sc, name=sc.name)
-    if out.exists() and not out.is_dir():
-        raise UsageError(f"--out: '{out}' exists and is not a folder")
     from .sim import simulate as run
 
     res = _with_progress(lambda cb: run(sc, force=force, progress=cb), sc.duration)
@@ -336,8 +378,7 @@ def report(
 
     from .viz.report import write_report
 
-    if out.exists() and not out.is_dir():
-        raise UsageError(f"--out: '{out}' exists and is not a folder")
+    V.check_writable(out, "--out", error=UsageError)  # before a minute of work
     start = time.perf_counter()
     page = write_report(out, progress=lambda text: typer.echo(f"  {text}", err=True))
     size = page.stat().st_size / 1e6
@@ -391,27 +432,58 @@ def _parser_error(exc: Exception) -> bool:
 
 def main() -> None:
     """Console entry point: run the app, turning bad input into one line on stderr and exit
-    code 2: our own checks (:class:`InputError`) and the parser's (an unknown option, a
-    missing argument, a value of the wrong type) alike."""
+    code 2: our own checks (:class:`InputError`), a diverged simulation, a file that cannot be
+    written, and the parser's errors (an unknown option, a missing argument, a value of the
+    wrong type) alike.
+
+    Warnings raised while a command runs (numpy, matplotlib) are held back: after a failure
+    only the error line is printed; after success each is printed as one ``warning:`` line.
+    Any other exception is a bug: one ``error: internal error`` line and exit code 1 (set
+    ``CABLESCAFFOLD_TRACEBACK=1`` to see the traceback).
+    """
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("default")
+        code = _run_app()
+    for w in caught:
+        typer.echo(f"warning: {w.category.__name__}: {w.message}", err=True)
+    sys.exit(code)
+
+
+def _fail(message: str, code: int = 2) -> int:
+    text = " ".join(str(message).split())  # one line, whatever the message holds
+    typer.echo(f"error: {text}", err=True)
+    return code
+
+
+def _run_app() -> int:
+    """Run the app; return the exit code, or exit early (with only an error line) on failure."""
     try:
         code = app(prog_name="cablescaffold", standalone_mode=False)
-    except InputError as exc:
-        typer.echo(f"error: {exc}", err=True)
-        sys.exit(2)
+    except (InputError, SimulationDiverged) as exc:
+        sys.exit(_fail(str(exc)))
     except typer.Abort:
         typer.echo("aborted", err=True)
         sys.exit(1)
+    except (MemoryError, RecursionError) as exc:
+        what = "memory" if isinstance(exc, MemoryError) else "nesting"
+        sys.exit(_fail(f"the input needs more {what} than is available ({type(exc).__name__})"))
+    except OSError as exc:
+        where = f" '{V.clip(exc.filename, 200)}'" if getattr(exc, "filename", None) else ""
+        sys.exit(_fail(f"cannot read or write{where}: {exc.strerror or exc}"))
     except Exception as exc:
         if not _parser_error(exc):
-            raise
+            if os.environ.get("CABLESCAFFOLD_TRACEBACK"):
+                raise
+            sys.exit(_fail(f"internal error ({type(exc).__name__}: {exc}); please report it "
+                           "(CABLESCAFFOLD_TRACEBACK=1 shows the traceback)", 1))
         ctx = getattr(exc, "ctx", None)
         if type(exc).__name__ == "NoArgsIsHelpError":  # a bare command: its help
             typer.echo(exc.format_message())
         else:
             hint = f" (see '{ctx.command_path} -h')" if ctx is not None else ""
-            typer.echo(f"error: {exc.format_message()}{hint}", err=True)
+            _fail(f"{exc.format_message()}{hint}")
         sys.exit(exc.exit_code)
-    sys.exit(code if isinstance(code, int) else 0)
+    return code if isinstance(code, int) else 0
 
 
 if __name__ == "__main__":

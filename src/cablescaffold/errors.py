@@ -15,6 +15,7 @@ __all__ = [
     "ScenarioError",
     "InfeasibleMotionError",
     "SimulationDiverged",
+    "UsageError",
 ]
 
 
@@ -32,6 +33,10 @@ class InputError(ValueError):
     def __init__(self, message: str, field: str | None = None):
         super().__init__(message)
         self.field = field
+
+
+class UsageError(InputError):
+    """A command-line value that cannot be used (names the option or argument)."""
 
 
 class RigError(InputError):
@@ -70,8 +75,12 @@ class InfeasibleMotionError(InputError):
         self.reason = reason
 
 
-class SimulationDiverged(RuntimeError):
+class SimulationDiverged(InputError, RuntimeError):
     """The simulation produced non-finite or runaway values.
+
+    Both an :class:`InputError` (the inputs, most often a plant step too long for the rig's
+    stiffness, make the run diverge: the command line reports it as one line and exit code 2)
+    and, as before, a :class:`RuntimeError`.
 
     Attributes
     ----------
@@ -79,6 +88,6 @@ class SimulationDiverged(RuntimeError):
         Simulated time at which divergence was detected, s.
     """
 
-    def __init__(self, message: str, time: float):
-        super().__init__(message)
+    def __init__(self, message: str, time: float, field: str | None = "plant.step"):
+        super().__init__(message, field)
         self.time = float(time)

@@ -28,9 +28,8 @@ value's note: where it comes from and why. ``cablescaffold rig show --toml`` wri
 
 from __future__ import annotations
 
-import math
+import os
 import re
-import tomllib
 from dataclasses import dataclass, field, replace
 from importlib import resources
 from pathlib import Path
@@ -38,6 +37,7 @@ from typing import Any
 
 import numpy as np
 
+from .. import validate as V
 from ..errors import RigError
 
 __all__ = [
@@ -53,6 +53,13 @@ __all__ = [
 # Relative tolerance used for geometric checks (coincident anchors, platform fit), m per m of
 # frame size: far below any real build tolerance, far above floating-point noise.
 GEOMETRY_RTOL = 1e-9
+
+# Most cables accepted. Planar rigs have 3 to 8; the pairwise geometry checks and the tension
+# distribution grow as n^2 and faster, so a list of a million anchors would hang the loader.
+MAX_CABLES = 64
+
+# Longest rig name, characters: a name is printed in every message and report heading.
+MAX_NAME = 256
 
 
 @dataclass(frozen=True)
@@ -293,6 +300,70 @@ class Rig:
         """Gravity wrench on the platform (fx, fy, mz), shape (3,), (N, N, N*m)."""
         return np.array([0.0, -self.mass * GRAVITY, 0.0])
 
+    def with_(self, **attrs) -> Rig:
+        """A validated copy with some attributes changed, by :class:`Rig` attribute name.
+
+        Parameters
+        ----------
+        **attrs
+            Attribute -> new value in the attribute's unit: a number for a scalar, a number
+            (shared) or a sequence of ``n`` for a per-cable value, ``n`` (x, y) pairs for
+            ``anchors`` / ``attachments``; also ``name``, ``description``, ``notes`` and
+            ``source``.
+
+        Returns
+        -------
+        Rig
+            The changed rig, checked as a loaded file would be (derived quantities such as
+            ``t_max`` and ``winch_inertia`` follow the new values).
+
+        Raises
+        ------
+        RigError
+            An unknown attribute, or a value the rig file would refuse (named by its file key,
+            e.g. ``winch.dry_friction``).
+
+        Examples
+        --------
+        >>> lossless = load_rig("paper").with_(dry_friction=0.0, viscous_damping=0.0)
+        >>> float(lossless.dry_friction[0])
+        0.0
+        """
+        d = rig_to_dict(self)
+        notes = dict(self.notes)
+        source = self.source
+        for attr, v in attrs.items():
+            if attr in ("name", "description"):
+                d[attr] = v
+                continue
+            if attr == "notes":
+                if not isinstance(v, dict):
+                    raise RigError(f"notes: expected a dict, got {V.type_name(v)}", "notes")
+                notes = dict(v)
+                continue
+            if attr == "source":
+                source = V.string("source", v, error=RigError)
+                continue
+            where = _FILE_KEY.get(attr)
+            if where is None:
+                known = ", ".join(sorted([*_FILE_KEY, "name", "description", "notes",
+                                          "source"]))
+                raise RigError(f"unknown rig attribute {V.short_repr(attr)} (known: {known})",
+                               str(attr))
+            sec, key = where
+            if isinstance(v, np.ndarray):
+                v = v.tolist()
+            elif isinstance(v, tuple):
+                v = list(v)
+            elif isinstance(v, np.generic):
+                v = v.item()
+            if isinstance(v, list):
+                v = [list(x) if isinstance(x, tuple | np.ndarray) else x for x in v]
+                v = [x.tolist() if isinstance(x, np.ndarray) else x for x in v]
+                v = [x.item() if isinstance(x, np.generic) else x for x in v]
+            d[sec][key] = v
+        return rig_from_dict(d, source=source, notes=notes)
+
     def value(self, section: str, key: str) -> Any:
         """Value of ``section.key`` as stored (arrays, floats, strings)."""
         return getattr(self, _ATTR[(section, key)])
@@ -319,6 +390,8 @@ _ATTR: dict[tuple[str, str], str] = {
 for _sec, _fields in SCHEMA.items():
     for _key in _fields:
         _ATTR.setdefault((_sec, _key), _key)
+# Rig attribute -> file (section, key), for Rig.with_
+_FILE_KEY: dict[str, tuple[str, str]] = {attr: sk for sk, attr in _ATTR.items()}
 
 
 # --------------------------------------------------------------------------------------------
@@ -366,36 +439,39 @@ def load_rig(source: str | Path | Rig = "paper") -> Rig:
     """
     if isinstance(source, Rig):
         return source
-    text: str
-    label: str
+    if not isinstance(source, str | os.PathLike):
+        raise RigError(f"rig: expected a preset name, a rig file path or a Rig, got "
+                       f"{V.type_name(source)}", "rig")
+    if isinstance(source, str):
+        V.string("rig", source, error=RigError)
     if isinstance(source, str) and source in preset_names():
         # a preset is a package file: parse and validate it once per process, then hand out
         # copies (the arrays are read-only and shared; each copy has its own notes dict)
         rig = _PRESETS.get(source)
         if rig is None:
             text = _preset_text(source)
-            rig = rig_from_dict(tomllib.loads(text), source=source, notes=_comments(text))
+            data = V.parse_toml(text, f"rig preset '{source}'", RigError)
+            rig = rig_from_dict(data, source=source, notes=_comments(text))
             _PRESETS[source] = rig
         return replace(rig, notes=dict(rig.notes))
-    else:
-        path = Path(source)
-        if not path.is_file():
-            if isinstance(source, str) and not source.endswith(".toml") and "/" not in source:
-                raise RigError(
-                    f"rig '{source}': no such preset (presets: {', '.join(preset_names())}) "
-                    "and no such file"
-                )
-            raise RigError(f"rig file '{path}' not found")
-        try:
-            text = path.read_text(encoding="utf-8")
-        except (OSError, UnicodeDecodeError) as exc:
-            raise RigError(f"rig file '{path}' cannot be read: {exc}") from None
-        label = str(path)
+    path = Path(source)
+    if (isinstance(source, str) and not source.endswith(".toml") and "/" not in source
+            and not _exists(path)):
+        raise RigError(
+            f"rig '{source}': no such preset (presets: {', '.join(preset_names())}) "
+            "and no such file", "rig"
+        )
+    data, text = V.read_toml(path, "rig file", RigError)
+    return rig_from_dict(data, source=str(path), notes=_comments(text))
+
+
+def _exists(path: Path) -> bool:
+    """Whether ``path`` names something (False for names the OS refuses, too long ones)."""
     try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise RigError(f"rig file '{label}' is not valid TOML: {exc}") from None
-    return rig_from_dict(data, source=label, notes=_comments(text))
+        path.stat()
+    except (OSError, ValueError):
+        return False
+    return True
 
 
 def _comments(text: str) -> dict[str, str]:
@@ -441,63 +517,103 @@ def _trailing_comment(rest: str) -> str:
     return ""
 
 
-def _is_number(v: Any) -> bool:
-    return isinstance(v, int | float) and not isinstance(v, bool)
-
-
-def _type_name(v: Any) -> str:
-    if isinstance(v, bool):
-        return "boolean"
-    if isinstance(v, str):
-        return f"string {v!r}"
-    if isinstance(v, list):
-        return "list"
-    if isinstance(v, dict):
-        return "table"
-    return type(v).__name__
-
-
 def _check_scalar(name: str, f: Field, v: Any) -> Any:
-    """Validate one scalar value of field ``f``; return it converted."""
+    """Validate one scalar value of field ``f``; return it converted (float, int or str)."""
     if f.kind == "str":
-        if not isinstance(v, str):
-            raise RigError(f"{name}: expected a string, got {_type_name(v)}", name)
-        out: Any = v
+        out: Any = V.string(name, v, error=RigError, max_len=MAX_NAME)
     elif f.kind == "int":
-        if isinstance(v, float) and v.is_integer():
-            v = int(v)
-        if not isinstance(v, int) or isinstance(v, bool):
-            raise RigError(f"{name}: expected an integer, got {_type_name(v)}", name)
-        out = v
+        # counts and levels reach the compiled kernels as C integers
+        out = V.integer(name, v, f.unit, error=RigError, bits=32, integral_float=True)
     else:
-        if not _is_number(v):
-            raise RigError(f"{name}: expected a number, got {_type_name(v)}", name)
-        out = float(v)
-        if not math.isfinite(out):
-            raise RigError(f"{name}: must be finite, got {out}", name)
-    if f.check == "positive" and not out > 0:
-        raise RigError(f"{name}: must be positive, got {out} {f.unit}".rstrip(), name)
-    if f.check == "nonneg" and not out >= 0:
-        raise RigError(f"{name}: must not be negative, got {out} {f.unit}".rstrip(), name)
-    if f.check == "ge1" and not out >= 1:
-        raise RigError(f"{name}: must be at least 1, got {out}", name)
-    if f.check == "choice" and out not in f.choices:
-        allowed = ", ".join(repr(c) for c in f.choices)
-        raise RigError(f"{name}: must be one of {allowed}, got {out!r}", name)
+        out = V.number(name, v, f.unit, error=RigError)
+    if f.check == "positive":
+        V.number(name, out, f.unit, error=RigError, positive=True)
+    elif f.check == "nonneg":
+        V.number(name, out, f.unit, error=RigError, nonneg=True)
+    elif f.check == "ge1":
+        V.number(name, out, error=RigError, minimum=1)
+    elif f.check == "choice":
+        V.choice(name, out, f.choices, error=RigError)
     return out
 
 
 def _points(name: str, v: Any) -> np.ndarray:
     if not isinstance(v, list) or not v:
-        raise RigError(f"{name}: expected a list of [x, y] pairs, got {_type_name(v)}", name)
+        raise RigError(f"{name}: expected a list of [x, y] pairs, got {V.type_name(v)}", name)
+    if len(v) > MAX_CABLES:
+        raise RigError(f"{name}: {len(v)} points, more than the {MAX_CABLES} cables allowed",
+                       name)
     pts = []
     for i, p in enumerate(v, start=1):
-        if not (isinstance(p, list) and len(p) == 2 and all(_is_number(c) for c in p)):
-            raise RigError(f"{name}: entry {i} must be a pair of numbers [x, y], got {p!r}", name)
-        if not all(math.isfinite(float(c)) for c in p):
-            raise RigError(f"{name}: entry {i} must be finite, got {p!r}", name)
-        pts.append([float(p[0]), float(p[1])])
+        if not (isinstance(p, list) and len(p) == 2
+                and all(isinstance(c, int | float) and not isinstance(c, bool) for c in p)):
+            raise RigError(f"{name}: entry {i} must be a pair of numbers [x, y], got "
+                           f"{V.short_repr(p)}", name)
+        try:
+            xy = [V.number(name, c, "m", error=RigError) for c in p]
+        except RigError:
+            raise RigError(f"{name}: entry {i} must be finite, got {V.short_repr(p)}",
+                           name) from None
+        pts.append(xy)
     return np.array(pts, dtype=float)
+
+
+def _derived_checks(values: dict, n: int) -> None:
+    """Refuse values whose derived quantities (what the plant, planner and controller compute
+    from them) overflow: the reciprocals the plant divides by must be finite (no value so small
+    that 1 / value is inf), and the products must be finite (no value so large)."""
+    with np.errstate(all="ignore"):
+        N = values["gear_ratio"]
+        J = values["pulley_inertia"] + values["rotor_inertia"] * N**2
+        reciprocals = [
+            ("platform.mass", values["mass"], "kg", "1 / mass"),
+            ("platform.inertia", values["inertia"], "kg*m^2", "1 / inertia"),
+            ("winch.pulley_inertia", J, "kg*m^2", "1 / winch inertia"),
+            ("motor.inductance", values["inductance"], "H", "1 / inductance"),
+            ("motor.resistance", values["resistance"], "ohm", "1 / resistance"),
+            ("winch.pulley_radius", values["pulley_radius"], "m", "1 / pulley radius"),
+        ]
+        for key, v, unit, what in reciprocals:
+            per = f"1/{unit}" if "*" not in unit else f"1/({unit})"
+            V.finite_array(key, 1.0 / np.asarray(v, float), per, error=RigError, what=what,
+                           hint="the value is too small")
+        on_motor = np.array([loc == "motor" for loc in values["encoder_location"]])
+        cpr = (values["counts_per_rev"] * values["decoding"] * np.where(on_motor, N, 1.0)
+               / (2.0 * np.pi))
+        t_max = values.get("t_max")
+        products = [
+            ("winch.gear_ratio", J, "kg*m^2", "winch inertia (pulley + rotor * N^2)"),
+            ("platform.mass", values["mass"] * GRAVITY, "N", "platform weight"),
+            ("motor.torque_constant", N * values["torque_constant"], "N*m/A",
+             "torque constant at the pulley (N * Kt)"),
+            ("motor.back_emf_constant", N * values["back_emf_constant"], "V*s/rad",
+             "back-EMF constant at the pulley (N * Ke)"),
+            ("motor.torque_limit", values["torque_limit"] * N, "N*m",
+             "torque limit at the pulley (N * torque limit)"),
+            ("encoder.counts_per_rev", cpr / values["pulley_radius"], "1/m",
+             "encoder counts per metre of cable"),
+            ("driver.supply_voltage", values["supply_voltage"] / values["resistance"], "A",
+             "stall current (supply / R)"),
+            ("cables.t_max",
+             values["torque_limit"] * N / values["pulley_radius"] if t_max is None else t_max,
+             "N", "tension limit" if t_max is not None
+             else "tension limit (torque limit * N / r)"),
+        ]
+    for key, v, unit, what in products:
+        V.finite_array(key, v, unit, error=RigError, what=what, hint="the value is too large")
+
+
+def _check_distinct(name: str, pts: np.ndarray, tol: float, what: str) -> None:
+    """Refuse two of ``pts`` (k, 2) closer than ``tol``, m."""
+    k = pts.shape[0]
+    for i in range(k):
+        for j in range(i + 1, k):
+            if np.linalg.norm(pts[i] - pts[j]) <= tol:
+                raise RigError(
+                    f"{name}: cables {i + 1} and {j + 1} share the {what} "
+                    f"({pts[i, 0]:g}, {pts[i, 1]:g}) m",
+                    name,
+                )
 
 
 def rig_from_dict(data: dict, source: str = "", notes: dict | None = None) -> Rig:
@@ -523,13 +639,18 @@ def rig_from_dict(data: dict, source: str = "", notes: dict | None = None) -> Ri
     """
     if not isinstance(data, dict):
         raise RigError("rig: expected a table of sections")
+    V.check_depth("rig", data, error=RigError)
     for key in data:
+        if not isinstance(key, str):
+            raise RigError(f"rig: keys must be strings, got {V.type_name(key)}", "rig")
         if key not in SCHEMA and key not in TOP_LEVEL:
             known = ", ".join([*TOP_LEVEL, *SCHEMA])
-            raise RigError(f"unknown key '{key}' at top level (known: {known})", key)
-    for key in TOP_LEVEL:
-        if key in data and not isinstance(data[key], str):
-            raise RigError(f"{key}: expected a string, got {_type_name(data[key])}", key)
+            raise RigError(f"unknown key '{V.clip(key)}' at top level (known: {known})",
+                           key)
+    if "name" in data:
+        V.string("name", data["name"], error=RigError, max_len=MAX_NAME)
+    if "description" in data:
+        V.string("description", data["description"], error=RigError)
 
     # structure: sections present, keys known
     for sec, fields in SCHEMA.items():
@@ -537,11 +658,12 @@ def rig_from_dict(data: dict, source: str = "", notes: dict | None = None) -> Ri
             raise RigError(f"missing section [{sec}]", sec)
         table = data[sec]
         if not isinstance(table, dict):
-            raise RigError(f"{sec}: expected a table, got {_type_name(table)}", sec)
+            raise RigError(f"{sec}: expected a table, got {V.type_name(table)}", sec)
         for key in table:
             if key not in fields:
                 known = ", ".join(fields)
-                raise RigError(f"unknown key '{sec}.{key}' (known: {known})", f"{sec}.{key}")
+                raise RigError(f"unknown key '{sec}.{V.clip(key)}' (known: {known})",
+                               f"{sec}.{key}")
         for key, f in fields.items():
             if f.required and key not in table:
                 raise RigError(f"missing key '{sec}.{key}' ({f.doc}, {f.unit})", f"{sec}.{key}")
@@ -584,6 +706,8 @@ def rig_from_dict(data: dict, source: str = "", notes: dict | None = None) -> Ri
             else:
                 values[_ATTR[(sec, key)]] = _check_scalar(name, f, raw)
 
+    _derived_checks(values, n)
+
     # cross-field checks
     B, A = values["frame_width"], values["frame_height"]
     b, a = values["platform_width"], values["platform_height"]
@@ -593,14 +717,11 @@ def rig_from_dict(data: dict, source: str = "", notes: dict | None = None) -> Ri
             f"platform: a {b:g} x {a:g} m platform does not fit inside the {B:g} x {A:g} m frame",
             "platform.width" if b > B else "platform.height",
         )
-    for i in range(n):
-        for j in range(i + 1, n):
-            if np.linalg.norm(anchors[i] - anchors[j]) <= tol:
-                raise RigError(
-                    f"cables.anchors: cables {i + 1} and {j + 1} share the anchor "
-                    f"({anchors[i, 0]:g}, {anchors[i, 1]:g}) m",
-                    "cables.anchors",
-                )
+    _check_distinct("cables.anchors", anchors, tol, "anchor")
+    # two cables on one attachment point pull through the same point: the platform's
+    # rotation is then held by fewer cables than the rig has (a degenerate design)
+    _check_distinct("cables.attachments", attachments, GEOMETRY_RTOL * max(A, B),
+                    "attachment point")
     for i, (x, y) in enumerate(anchors):
         if not (-tol <= x <= B + tol and -tol <= y <= A + tol):
             raise RigError(

@@ -9,6 +9,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..validate import atomic_path, atomic_write_text
 from .scenario import Scenario
 
 __all__ = ["SimulationResult"]
@@ -98,7 +99,7 @@ class SimulationResult:
         cols = self.columns()
         names = list(cols)
         data = np.column_stack([cols[k] for k in names])
-        with p.open("w", newline="") as f:
+        with atomic_path(p) as tmp, tmp.open("w", newline="") as f:
             w = csv.writer(f)
             w.writerow(names)
             for row in data:
@@ -117,6 +118,6 @@ class SimulationResult:
         d.mkdir(parents=True, exist_ok=True)
         csv_path = self.to_csv(d / "timeseries.csv")
         m_path = d / "metrics.json"
-        m_path.write_text(json.dumps(self.metrics, indent=2))
+        atomic_write_text(m_path, json.dumps(self.metrics, indent=2))
         return {"timeseries": csv_path, "metrics": m_path}
 

@@ -34,98 +34,144 @@ File format (SI units)::
     [plant]
     step = 1e-4                    # s, integration step (divides the control period)
     pretension = 0.5               # N, lowest tension of the static start
+
+Every scalar setting is declared once, in :data:`PARAMS` (section, key, type, default, unit,
+check): the defaults of :class:`Scenario`, the parsing of the sections, :meth:`Scenario.to_dict`
+and :meth:`Scenario.with_` all read that table. Values are checked by
+:mod:`cablescaffold.validate`; a run is refused before anything is sampled or simulated when it
+would need more than :data:`MAX_CONTROL_SAMPLES` control samples, :data:`MAX_PLANT_STEPS` plant
+steps or :data:`MAX_RUN_BYTES` bytes of memory (:func:`check_run`).
 """
 
 from __future__ import annotations
 
 import copy
 import math
-import tomllib
-from dataclasses import dataclass, field, replace
+import os
+from dataclasses import dataclass, field, fields, replace
 from importlib import resources
 from pathlib import Path
 from typing import Any
 
-from ..control import DEFAULT_TENSION_SET
-from ..errors import ScenarioError, TrajectoryError
-from ..model.rig import Rig, load_rig
+import numpy as np
 
-__all__ = ["Scenario", "load_scenario", "scenario_names", "scenario_from_dict"]
+from .. import validate as V
+from ..control import CONTROLLERS, DEFAULT_TENSION_SET, GAIN_UNITS
+from ..control.gains import convert_gains
+from ..errors import ScenarioError, TrajectoryError
+from ..model.rig import MAX_NAME, Rig, load_rig
+
+__all__ = ["Scenario", "load_scenario", "scenario_names", "scenario_from_dict", "check_run",
+           "PARAMS", "Param", "MAX_PLANT_STEPS", "MAX_CONTROL_SAMPLES", "MAX_RUN_BYTES"]
+
+# ---- resource budgets, checked before anything is planned, allocated or simulated ----------
+# Control samples of a run (duration * rate + 1): the trajectory sampler's own ceiling
+# (cablescaffold.trajectory.MAX_SAMPLES); the paper's runs have 12 000 and 4 000.
+MAX_CONTROL_SAMPLES = 10_000_000
+# Runge-Kutta plant steps of a run (duration / step): about 0.5 us each for the paper rig, so
+# 2e7 steps are ~10 s of computation. The paper's runs take 12 000 and 20 000.
+MAX_PLANT_STEPS = 20_000_000
+# Memory of the logs, the plan's tables and the result arrays, bytes (see _run_bytes): 2 GiB,
+# a quarter of a small machine's memory. The paper-sim run needs 8 MB.
+MAX_RUN_BYTES = 2 * 1024**3
+# Relative slack of the sample and sub-step counts, as in cablescaffold.sim.run / plan.
+COUNT_RTOL = 1e-9
+
+# Longest scenario or rig file path given as the ``rig`` value, characters.
+MAX_PATH_CHARS = 4096
 
 
 @dataclass(frozen=True)
-class Scenario:
-    """A validated simulation scenario (SI units). See the module docstring for the fields."""
+class Param:
+    """One scalar setting of a scenario: where it lives in the file, its type and check.
 
-    name: str
-    rig: Rig
-    trajectory: Any
-    trajectory_spec: dict
-    controller: str = "pi"
-    kp: float = 2000.0
-    ki: float = 500.0
-    gain_units: str = "N*m/m"
-    rate: float = 1000.0
-    pwm: bool = True
-    tension_set: float = DEFAULT_TENSION_SET
-    encoder: str = "quantized"
-    current_noise: float = 0.0
-    current_resolution: float = 0.0
-    seed: int = 0
-    step: float = 1e-4
-    pretension: float = 0.5
-    duration: float = 0.0
-    description: str = ""
-    notes: dict = field(default_factory=dict)
-    source: str = ""
+    Attributes
+    ----------
+    section : str
+        File section (``"controller"``, ``"sensors"``, ``"plant"``), ``""`` for the top level.
+    key : str
+        Key in that section (``controller.type`` is the field ``controller``).
+    kind : str
+        ``"float"``, ``"int"``, ``"bool"`` or ``"str"``.
+    default : any
+        Value when the file does not give it.
+    unit : str
+        SI unit, for messages.
+    check : str
+        ``"positive"``, ``"nonneg"``, ``"choice"`` or ``"any"``.
+    choices : tuple
+        Allowed values of a ``"choice"``.
+    doc : str
+        What it is.
+    """
 
-    def with_(self, **changes) -> Scenario:
-        """A copy with some fields changed (validated again)."""
-        d = self.to_dict()
-        for k, v in changes.items():
-            if k in ("step", "rate", "kp", "ki", "controller", "gain_units", "pwm", "encoder",
-                     "current_noise", "current_resolution", "seed", "tension_set"):
-                section = _FIELD_SECTION[k]
-                key = "type" if k == "controller" else k
-                d[section][key] = v
-            elif k in ("duration", "name"):
-                d[k] = v
-            elif k == "pretension":
-                d["plant"]["pretension"] = v
-            else:
-                raise ScenarioError(f"unknown scenario field {k!r}")
-        return scenario_from_dict(d, rig=self.rig, source=self.source)
+    section: str
+    key: str
+    kind: str
+    default: Any
+    unit: str = ""
+    check: str = "any"
+    choices: tuple = ()
+    doc: str = ""
 
-    def to_dict(self) -> dict:
-        """The scenario in file form (the rig by name or source)."""
-        return {
-            "name": self.name,
-            "description": self.description,
-            "rig": self.rig.source or self.rig.name,
-            "duration": self.duration,
-            "trajectory": dict(self.trajectory_spec),
-            "controller": {"type": self.controller, "kp": self.kp, "ki": self.ki,
-                           "gain_units": self.gain_units, "rate": self.rate, "pwm": self.pwm,
-                           "tension_set": self.tension_set},
-            "sensors": {"encoder": self.encoder, "current_noise": self.current_noise,
-                        "current_resolution": self.current_resolution, "seed": self.seed},
-            "plant": {"step": self.step, "pretension": self.pretension},
-        }
+    @property
+    def path(self) -> str:
+        """Dotted name in the file, e.g. ``"controller.kp"``."""
+        return f"{self.section}.{self.key}" if self.section else self.key
+
+    def parse(self, value: Any) -> Any:
+        """``value`` checked and converted (float, int, bool or str), or ScenarioError naming
+        :attr:`path`."""
+        name = self.path
+        if self.kind == "float":
+            return V.number(name, value, self.unit, error=ScenarioError,
+                            positive=self.check == "positive", nonneg=self.check == "nonneg")
+        if self.kind == "int":
+            # the seed reaches numpy's generator as a C integer; numpy refuses negative seeds
+            return V.integer(name, value, error=ScenarioError, bits=64,
+                             minimum=0 if self.check == "nonneg" else None)
+        if self.kind == "bool":
+            return V.boolean(name, value, error=ScenarioError)
+        limit = MAX_NAME if self.key == "name" else V.MAX_STRING
+        return V.string(name, value, error=ScenarioError, max_len=limit,
+                        choices=self.choices if self.check == "choice" else None)
 
 
-_FIELD_SECTION = {"step": "plant", "rate": "controller", "kp": "controller",
-                  "ki": "controller", "controller": "controller", "gain_units": "controller",
-                  "pwm": "controller", "tension_set": "controller", "encoder": "sensors",
-                  "current_noise": "sensors", "current_resolution": "sensors",
-                  "seed": "sensors"}
-
-_SECTIONS = {
-    "controller": {"type": str, "kp": float, "ki": float, "gain_units": str, "rate": float,
-                   "pwm": bool, "tension_set": float},
-    "sensors": {"encoder": str, "current_noise": float, "current_resolution": float,
-                "seed": int},
-    "plant": {"step": float, "pretension": float},
+# The scenario's scalar settings, declared once: Scenario's defaults, the file's sections,
+# to_dict and with_ all come from this table (field name -> Param).
+PARAMS: dict[str, Param] = {
+    "name": Param("", "name", "str", "scenario", doc="name (default: the file's stem)"),
+    "description": Param("", "description", "str", "", doc="what the run is"),
+    "duration": Param("", "duration", "float", 0.0, "s", "positive",
+                      doc="simulated time (default: trajectory + settle)"),
+    "controller": Param("controller", "type", "str", "pi", check="choice",
+                        choices=CONTROLLERS, doc="controller"),
+    "kp": Param("controller", "kp", "float", 2000.0, "", "nonneg",
+                doc="proportional gain, in gain_units"),
+    "ki": Param("controller", "ki", "float", 500.0, "", "nonneg",
+                doc="integral gain, in gain_units (per s, or per control period for pwm/count)"),
+    "gain_units": Param("controller", "gain_units", "str", "N*m/m", check="choice",
+                        choices=GAIN_UNITS, doc="unit of kp and ki"),
+    "rate": Param("controller", "rate", "float", 1000.0, "Hz", "positive", doc="control rate"),
+    "pwm": Param("controller", "pwm", "bool", True,
+                 doc="quantise duties to the driver's PWM resolution"),
+    "tension_set": Param("controller", "tension_set", "float", DEFAULT_TENSION_SET, "N",
+                         "nonneg", doc="tension of the redundant cable, lowest planned"),
+    "encoder": Param("sensors", "encoder", "str", "quantized", check="choice",
+                     choices=("quantized", "ideal"), doc="encoder model"),
+    "current_noise": Param("sensors", "current_noise", "float", 0.0, "A", "nonneg",
+                           doc="RMS of white noise on the current measurement"),
+    "current_resolution": Param("sensors", "current_resolution", "float", 0.0, "A", "nonneg",
+                                doc="current per ADC step (0: none)"),
+    "seed": Param("sensors", "seed", "int", 0, check="nonneg", doc="seed of the noise"),
+    "step": Param("plant", "step", "float", 1e-4, "s", "positive",
+                  doc="integration step (divides the control period)"),
+    "pretension": Param("plant", "pretension", "float", 0.5, "N", "nonneg",
+                        doc="lowest tension of the static start"),
 }
+SECTIONS = ("controller", "sensors", "plant")
+# file (section, key) -> field name
+_BY_KEY = {(p.section, p.key): name for name, p in PARAMS.items()}
 _TRAJ_KEYS = {
     "trapezoid": {"start", "goal", "v_max", "a_max", "omega_max", "alpha_max"},
     "scurve": {"start", "goal", "v_max", "a_max", "j_max", "omega_max", "alpha_max"},
@@ -136,6 +182,104 @@ _TRAJ_KEYS = {
 TOP = {"name", "description", "rig", "duration", "settle", "trajectory", "controller",
        "sensors", "plant", "notes"}
 DEFAULT_SETTLE = 0.5  # s simulated after the trajectory ends
+
+
+def _default(name: str) -> Any:
+    return PARAMS[name].default
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """A validated simulation scenario (SI units). See the module docstring for the fields;
+    :data:`PARAMS` gives each scalar field's section, key, type, default, unit and check."""
+
+    name: str
+    rig: Rig
+    trajectory: Any
+    trajectory_spec: dict
+    controller: str = _default("controller")
+    kp: float = _default("kp")
+    ki: float = _default("ki")
+    gain_units: str = _default("gain_units")
+    rate: float = _default("rate")
+    pwm: bool = _default("pwm")
+    tension_set: float = _default("tension_set")
+    encoder: str = _default("encoder")
+    current_noise: float = _default("current_noise")
+    current_resolution: float = _default("current_resolution")
+    seed: int = _default("seed")
+    step: float = _default("step")
+    pretension: float = _default("pretension")
+    duration: float = _default("duration")
+    description: str = _default("description")
+    notes: dict = field(default_factory=dict)
+    source: str = ""
+
+    def with_(self, **changes) -> Scenario:
+        """A copy with some fields changed, validated again.
+
+        Parameters
+        ----------
+        **changes
+            Any field of :data:`PARAMS` (``kp``, ``ki``, ``controller``, ``gain_units``,
+            ``rate``, ``pwm``, ``tension_set``, ``encoder``, ``current_noise``,
+            ``current_resolution``, ``seed``, ``step``, ``pretension``, ``duration``, ``name``,
+            ``description``), or ``rig`` (a Rig, preset name or rig file) or ``trajectory``
+            (a trajectory table as in the file).
+
+        Returns
+        -------
+        Scenario
+            The changed scenario. Unless ``rig`` or ``trajectory`` changes, the validated
+            trajectory object is reused as it is (not rebuilt, not checked again).
+
+        Raises
+        ------
+        ScenarioError
+            An unknown field or a value the scenario file would refuse (named).
+        """
+        vals: dict[str, Any] = {}
+        rig, spec = self.rig, self.trajectory_spec
+        rebuild = False
+        for k, v in changes.items():
+            if k in PARAMS:
+                vals[k] = PARAMS[k].parse(v)
+            elif k == "rig":
+                rig = load_rig(v)
+                rebuild = True
+            elif k == "trajectory":
+                if not isinstance(v, dict):
+                    raise ScenarioError(f"trajectory: expected a table, got {V.type_name(v)}",
+                                        "trajectory")
+                V.check_depth("trajectory", v, error=ScenarioError)
+                spec = dict(v)
+                rebuild = True
+            else:
+                raise ScenarioError(f"unknown scenario field {V.short_repr(k)}", str(k))
+        traj = self.trajectory
+        if rebuild:
+            traj = _build_trajectory(spec, rig=None)
+        out = replace(self, rig=rig, trajectory=traj, trajectory_spec=spec, **vals)
+        check_run(out)
+        if rebuild:
+            _frame_check(traj, rig)
+        return out
+
+    def to_dict(self) -> dict:
+        """The scenario in file form (the rig by name or source)."""
+        d: dict[str, Any] = {"rig": self.rig.source or self.rig.name,
+                             "trajectory": dict(self.trajectory_spec)}
+        for sec in SECTIONS:
+            d[sec] = {}
+        for name, p in PARAMS.items():
+            (d[p.section] if p.section else d)[p.key] = getattr(self, name)
+        return d
+
+
+# the table and the dataclass declare the same fields with the same defaults
+assert all(f.name in PARAMS or f.name in ("rig", "trajectory", "trajectory_spec", "notes",
+                                          "source") for f in fields(Scenario))
+assert all(any(f.name == k for f in fields(Scenario)) for k in PARAMS)
 
 
 def scenario_names() -> list[str]:
@@ -158,10 +302,18 @@ def load_scenario(source: str | Path | Scenario) -> Scenario:
     Raises
     ------
     ScenarioError
-        Missing file, bad TOML, unknown or bad value (the message names the field).
+        Missing, unreadable (not UTF-8, too large, too deeply nested) or invalid file, unknown
+        or bad value (the message names the field), or a run over the resource budgets.
+    RigError
+        The scenario's rig cannot be loaded.
     """
     if isinstance(source, Scenario):
         return source
+    if not isinstance(source, str | os.PathLike):
+        raise ScenarioError(f"scenario: expected a built-in name, a scenario file or a "
+                            f"Scenario, got {V.type_name(source)}", "scenario")
+    if isinstance(source, str):
+        V.string("scenario", source, error=ScenarioError, max_len=MAX_PATH_CHARS)
     if isinstance(source, str) and source in scenario_names():
         # a built-in scenario is package data: parsed and validated once per process; each
         # caller gets its own copy of the mutable parts (the rig and trajectory are immutable)
@@ -169,61 +321,44 @@ def load_scenario(source: str | Path | Scenario) -> Scenario:
         if sc is None:
             text = resources.files("cablescaffold.sim").joinpath("scenarios", f"{source}.toml")\
                 .read_text()
-            sc = _BUILTIN[source] = _parse(text, source, None)
+            data = V.parse_toml(text, f"scenario '{source}'", ScenarioError)
+            sc = _BUILTIN[source] = scenario_from_dict(data, source=source)
         return replace(sc, trajectory_spec=copy.deepcopy(sc.trajectory_spec),
                        notes=copy.deepcopy(sc.notes))
     path = Path(source)
-    if not path.is_file():
-        if isinstance(source, str) and not source.endswith(".toml") and "/" not in source:
+    if isinstance(source, str) and not source.endswith(".toml") and "/" not in source:
+        try:
+            path.stat()
+        except (OSError, ValueError):
             raise ScenarioError(
-                f"scenario '{source}': no such built-in scenario (built in: "
-                f"{', '.join(scenario_names())}) and no such file"
-            )
-        raise ScenarioError(f"scenario file '{path}' not found")
-    text = path.read_text(encoding="utf-8")
-    return _parse(text, str(path), path.parent)
+                f"scenario '{V.clip(source)}': no such built-in scenario (built in: "
+                f"{', '.join(scenario_names())}) and no such file", "scenario"
+            ) from None
+    data, _ = V.read_toml(path, "scenario file", ScenarioError)
+    return scenario_from_dict(data, source=str(path), base=path.parent)
 
 
 _BUILTIN: dict[str, Scenario] = {}  # built-in scenario name -> validated scenario
 
 
-def _parse(text: str, label: str, base: Path | None) -> Scenario:
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise ScenarioError(f"scenario file '{label}' is not valid TOML: {exc}") from None
-    return scenario_from_dict(data, source=label, base=base)
-
-
-def _num(name: str, v: Any, positive: bool = False, nonneg: bool = False) -> float:
-    if isinstance(v, bool) or not isinstance(v, int | float):
-        raise ScenarioError(f"{name}: expected a number, got {v!r}", name)
-    v = float(v)
-    if not math.isfinite(v):
-        raise ScenarioError(f"{name}: must be finite, got {v}", name)
-    if positive and v <= 0:
-        raise ScenarioError(f"{name}: must be positive, got {v}", name)
-    if nonneg and v < 0:
-        raise ScenarioError(f"{name}: must not be negative, got {v}", name)
-    return v
-
-
-def _build_trajectory(spec: dict, rig: Rig):
+def _build_trajectory(spec: Any, rig: Rig | None):
+    """The trajectory of a ``[trajectory]`` table (frame check only when ``rig`` is given)."""
     from .. import trajectory as tr
 
     if not isinstance(spec, dict):
-        raise ScenarioError("trajectory: expected a table", "trajectory")
+        raise ScenarioError(f"trajectory: expected a table, got {V.type_name(spec)}",
+                            "trajectory")
     kind = spec.get("type")
-    if kind not in _TRAJ_KEYS:
+    if not isinstance(kind, str) or kind not in _TRAJ_KEYS:
         raise ScenarioError(
-            f"trajectory.type: must be one of {', '.join(_TRAJ_KEYS)}, got {kind!r}",
-            "trajectory.type",
+            f"trajectory.type: must be one of {', '.join(_TRAJ_KEYS)}, got "
+            f"{V.short_repr(kind)}", "trajectory.type",
         )
     args = {k: v for k, v in spec.items() if k != "type"}
     for k in args:
-        if k not in _TRAJ_KEYS[kind]:
+        if not isinstance(k, str) or k not in _TRAJ_KEYS[kind]:
             raise ScenarioError(
-                f"unknown key 'trajectory.{k}' for a {kind} trajectory "
+                f"unknown key 'trajectory.{V.clip(k)}' for a {kind} trajectory "
                 f"(known: {', '.join(sorted(_TRAJ_KEYS[kind]))})",
                 f"trajectory.{k}",
             )
@@ -245,9 +380,82 @@ def _build_trajectory(spec: dict, rig: Rig):
         raise ScenarioError(f"missing key 'trajectory.{key}' for a {kind} trajectory",
                             f"trajectory.{key}") from None
     except TrajectoryError as exc:
-        raise ScenarioError(f"trajectory: {exc}", exc.field) from None
-    except TypeError as exc:
-        raise ScenarioError(f"trajectory: {exc}", "trajectory") from None
+        raise _trajectory_error(exc) from None
+
+
+def _trajectory_error(exc: TrajectoryError) -> ScenarioError:
+    """A trajectory's error as the scenario's, named ``trajectory.<argument>``."""
+    text = str(exc)
+    if exc.field and exc.field != "rig" and text.startswith(f"{exc.field}:"):
+        return ScenarioError(f"trajectory.{text}", f"trajectory.{exc.field}")
+    return ScenarioError(f"trajectory: {text}", "trajectory")
+
+
+def _frame_check(traj, rig: Rig) -> None:
+    from ..trajectory import check_inside_frame
+
+    try:
+        check_inside_frame(traj, rig)
+    except TrajectoryError as exc:
+        raise _trajectory_error(exc) from None
+
+
+def _run_bytes(n: int, samples: float, noise: bool) -> float:
+    """Rough memory of a run, bytes: 8-byte values per control sample of the state log
+    (6 + 3n), the tension, duty and count logs (3n), the current noise (n, when any), the
+    plan's tables (10 + 7n: t, pose, velocity, acceleration, lengths, rates, encoder lengths,
+    planned tensions, voltages, currents, modes) and the result's derived arrays (3 + 4n)."""
+    per_sample = (6 + 3 * n) + 3 * n + (n if noise else 0) + (10 + 7 * n) + (3 + 4 * n)
+    return 8.0 * per_sample * samples
+
+
+def check_run(sc: Scenario) -> None:
+    """The checks across fields of a scenario, and its resource budgets; cheap (no sampling),
+    so they run before anything is planned, allocated or simulated.
+
+    Raises
+    ------
+    ScenarioError
+        ``plant.step`` longer than the control period; a pretension or tension set not below
+        the rig's tension limit; a run that would need more than
+        :data:`MAX_CONTROL_SAMPLES` control samples, :data:`MAX_PLANT_STEPS` plant steps or
+        :data:`MAX_RUN_BYTES` bytes; gains that overflow once converted to volts per metre.
+    """
+    rate, step, duration = sc.rate, sc.step, sc.duration
+    t_top = float(np.min(sc.rig.t_max))
+    for name, v in (("plant.pretension", sc.pretension), ("controller.tension_set",
+                                                          sc.tension_set)):
+        if not v < t_top:
+            raise ScenarioError(f"{name}: {v:g} N is not below the rig's lowest tension limit "
+                                f"cables.t_max = {t_top:g} N", name)
+    period = 1.0 / rate
+    if not math.isfinite(period):
+        raise ScenarioError(f"controller.rate: {rate:g} Hz gives a control period that "
+                            "overflows; use a higher rate", "controller.rate")
+    if step > period * (1 + COUNT_RTOL):
+        raise ScenarioError(
+            f"plant.step: {step:g} s is longer than the control period {period:g} s",
+            "plant.step",
+        )
+    samples = math.floor(duration * rate + COUNT_RTOL) + 1 if math.isfinite(duration * rate) \
+        else math.inf
+    V.budget("duration", samples, MAX_CONTROL_SAMPLES,
+             f"control samples (duration {duration:g} s * controller.rate {rate:g} Hz)",
+             error=ScenarioError)
+    ratio = period / step
+    sub = math.ceil(ratio * (1.0 - COUNT_RTOL)) if math.isfinite(ratio) else math.inf
+    V.budget("plant.step", max(1, sub) * (samples - 1), MAX_PLANT_STEPS,
+             f"plant steps (duration {duration:g} s / plant.step {step:g} s)",
+             error=ScenarioError)
+    V.budget("duration", _run_bytes(sc.rig.n, samples, sc.current_noise > 0), MAX_RUN_BYTES,
+             f"bytes of memory for {samples} control samples of logs and plan",
+             error=ScenarioError)
+    with np.errstate(all="ignore"):
+        kp, ki = convert_gains(sc.rig, sc.kp, sc.ki, sc.gain_units, rate)
+    V.finite_array("controller.kp", kp, "V/m", error=ScenarioError,
+                   what="the gain in volts per metre")
+    V.finite_array("controller.ki", ki, "V/(m*s)", error=ScenarioError,
+                   what="the gain in volts per metre-second")
 
 
 def scenario_from_dict(data: dict, rig: Rig | None = None, source: str = "",
@@ -267,82 +475,68 @@ def scenario_from_dict(data: dict, rig: Rig | None = None, source: str = "",
     Returns
     -------
     Scenario
+
+    Raises
+    ------
+    ScenarioError
+        An unknown key, a value of the wrong type or out of range (named), a trajectory that
+        cannot be planned or leaves the frame, or a run over the resource budgets (checked
+        before the trajectory is sampled).
+    RigError
+        The rig named by ``data["rig"]`` cannot be loaded.
     """
+    if not isinstance(data, dict):
+        raise ScenarioError(f"scenario: expected a table, got {V.type_name(data)}", "scenario")
+    V.check_depth("scenario", data, error=ScenarioError)
     for k in data:
         if k not in TOP:
-            raise ScenarioError(f"unknown key '{k}' at top level (known: {', '.join(sorted(TOP))})",
-                                k)
+            raise ScenarioError(f"unknown key '{V.clip(k)}' at top level (known: "
+                                f"{', '.join(sorted(TOP))})", str(k))
     if rig is None:
         rig_src = data.get("rig", "paper")
         if not isinstance(rig_src, str):
-            raise ScenarioError(f"rig: expected a preset name or a file path, got {rig_src!r}",
-                                "rig")
+            raise ScenarioError(f"rig: expected a preset name or a file path, got "
+                                f"{V.type_name(rig_src)}", "rig")
+        V.string("rig", rig_src, error=ScenarioError, max_len=MAX_PATH_CHARS)
         if base is not None and (rig_src.endswith(".toml") or "/" in rig_src):
             p = Path(rig_src)
             rig_src = str(p if p.is_absolute() else base / p)
         rig = load_rig(rig_src)
+    elif not isinstance(rig, Rig):
+        rig = load_rig(rig)
     if "trajectory" not in data:
         raise ScenarioError("missing section [trajectory]", "trajectory")
     vals: dict[str, Any] = {}
-    for sec, keys in _SECTIONS.items():
+    for sec in SECTIONS:
         table = data.get(sec, {})
         if not isinstance(table, dict):
-            raise ScenarioError(f"{sec}: expected a table", sec)
+            raise ScenarioError(f"{sec}: expected a table, got {V.type_name(table)}", sec)
         for k, v in table.items():
-            name = f"{sec}.{k}"
-            if k not in keys:
-                raise ScenarioError(f"unknown key '{name}' (known: {', '.join(keys)})", name)
-            typ = keys[k]
-            if typ is str:
-                if not isinstance(v, str):
-                    raise ScenarioError(f"{name}: expected a string, got {v!r}", name)
-            elif typ is bool:
-                if not isinstance(v, bool):
-                    raise ScenarioError(f"{name}: expected true or false, got {v!r}", name)
-            elif typ is int:
-                if isinstance(v, bool) or not isinstance(v, int):
-                    raise ScenarioError(f"{name}: expected an integer, got {v!r}", name)
-            else:
-                v = _num(name, v)
-            vals["controller" if (sec, k) == ("controller", "type") else k] = v
-    from ..control import CONTROLLERS, GAIN_UNITS
-
-    if vals.get("controller", "pi") not in CONTROLLERS:
-        raise ScenarioError(f"controller.type: must be one of {', '.join(CONTROLLERS)}, got "
-                            f"{vals['controller']!r}", "controller.type")
-    if vals.get("gain_units", "N*m/m") not in GAIN_UNITS:
-        raise ScenarioError(f"controller.gain_units: must be one of {', '.join(GAIN_UNITS)}, "
-                            f"got {vals['gain_units']!r}", "controller.gain_units")
-    if vals.get("encoder", "quantized") not in ("quantized", "ideal"):
-        raise ScenarioError("sensors.encoder: must be 'quantized' or 'ideal'", "sensors.encoder")
-    for k, sec in (("rate", "controller"), ("step", "plant")):
-        if k in vals:
-            _num(f"{sec}.{k}", vals[k], positive=True)
-    for k, sec in (("kp", "controller"), ("ki", "controller"), ("tension_set", "controller"),
-                   ("current_noise", "sensors"), ("current_resolution", "sensors"),
-                   ("pretension", "plant")):
-        if k in vals:
-            _num(f"{sec}.{k}", vals[k], nonneg=True)
-    rate = vals.get("rate", 1000.0)
-    step = vals.get("step", 1e-4)
-    if step > 1.0 / rate * (1 + 1e-9):
-        raise ScenarioError(
-            f"plant.step: {step:g} s is longer than the control period {1 / rate:g} s",
-            "plant.step",
-        )
-    spec = dict(data["trajectory"]) if isinstance(data["trajectory"], dict) else data["trajectory"]
-    traj = _build_trajectory(spec, rig)
-    if "duration" in data:
-        duration = _num("duration", data["duration"], positive=True)
-    else:
-        settle = _num("settle", data.get("settle", DEFAULT_SETTLE), nonneg=True)
-        duration = traj.duration + settle
-    name = data.get("name", Path(source).stem if source else "scenario")
-    desc = data.get("description", "")
-    if not isinstance(name, str) or not isinstance(desc, str):
-        raise ScenarioError("name/description: expected strings")
+            name = _BY_KEY.get((sec, k))
+            if name is None:
+                known = ", ".join(p.key for p in PARAMS.values() if p.section == sec)
+                raise ScenarioError(f"unknown key '{sec}.{V.clip(k)}' (known: {known})",
+                                    f"{sec}.{k}")
+            vals[name] = PARAMS[name].parse(v)
+    for name in ("name", "description", "duration"):
+        if name in data:
+            vals[name] = PARAMS[name].parse(data[name])
+    if "name" not in vals:
+        vals["name"] = V.clip(Path(source).stem, MAX_NAME) if source else PARAMS["name"].default
     notes = data.get("notes", {})
-    sc = Scenario(name=name, rig=rig, trajectory=traj, trajectory_spec=spec, duration=duration,
-                  description=desc, notes=notes if isinstance(notes, dict) else {},
-                  source=source)
-    return replace(sc, **vals)
+    if not isinstance(notes, dict):
+        raise ScenarioError(f"notes: expected a table, got {V.type_name(notes)}", "notes")
+    spec = dict(data["trajectory"]) if isinstance(data["trajectory"], dict) \
+        else data["trajectory"]
+    traj = _build_trajectory(spec, rig=None)
+    if "duration" not in vals:
+        settle = V.number("settle", data.get("settle", DEFAULT_SETTLE), "s",
+                          error=ScenarioError, nonneg=True)
+        vals["duration"] = traj.duration + settle
+        if not math.isfinite(vals["duration"]):
+            raise ScenarioError("settle: trajectory + settle overflows", "settle")
+    sc = Scenario(rig=rig, trajectory=traj, trajectory_spec=spec, notes=notes, source=source,
+                  **vals)
+    check_run(sc)  # budgets first: the frame check samples the whole trajectory
+    _frame_check(traj, rig)
+    return sc

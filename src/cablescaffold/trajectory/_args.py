@@ -1,34 +1,34 @@
-"""Argument checks of the trajectory constructors (at the entry points only)."""
+"""Argument checks of the trajectory constructors (at the entry points only): a thin adapter
+over :mod:`cablescaffold.validate` that raises :class:`~cablescaffold.errors.TrajectoryError`."""
 
 from __future__ import annotations
 
-import math
-import numbers
-
 import numpy as np
 
+from .. import validate as V
 from ..errors import TrajectoryError
+
+# Most waypoints of one path: the corner geometry is computed waypoint by waypoint, so a
+# million points would take minutes; a hand-made path has tens.
+MAX_POINTS = 10_000
+# Largest magnitude of any trajectory argument, SI units (m, rad, m/s, m/s^2, m/s^3, s): the
+# profile formulas square and cube the limits (v_max**2 / a_max), so a larger value overflows
+# to inf or raises OverflowError; no cable rig comes within 90 orders of magnitude of it.
+MAX_MAGNITUDE = 1e100
+# Most times accepted by one evaluate() call (the sampler has its own MAX_SAMPLES).
+MAX_TIMES = 50_000_000
 
 
 def _number(name: str, value, unit: str) -> float:
-    """``value`` as a finite float, or a TrajectoryError naming ``name``."""
-    if isinstance(value, np.ndarray) and value.ndim == 0:
-        value = value.item()
-    if isinstance(value, bool) or not isinstance(value, numbers.Real):
-        raise TrajectoryError(
-            f"{name}: expected a number in {unit}, got {type(value).__name__}", name
-        )
-    v = float(value)
-    if not math.isfinite(v):
-        raise TrajectoryError(f"{name}: must be finite, got {v} {unit}", name)
-    return v
+    """``value`` as a finite float of magnitude at most MAX_MAGNITUDE, or a TrajectoryError
+    naming ``name``."""
+    return V.number(name, value, unit, error=TrajectoryError, minimum=-MAX_MAGNITUDE,
+                    maximum=MAX_MAGNITUDE)
 
 
 def _positive(name: str, value, unit: str) -> float:
-    v = _number(name, value, unit)
-    if not v > 0:
-        raise TrajectoryError(f"{name}: must be positive, got {v:g} {unit}", name)
-    return v
+    return V.number(name, value, unit, error=TrajectoryError, positive=True,
+                    maximum=MAX_MAGNITUDE)
 
 
 def _optional_positive(name: str, value, unit: str) -> float | None:
@@ -36,27 +36,18 @@ def _optional_positive(name: str, value, unit: str) -> float | None:
 
 
 def _nonnegative(name: str, value, unit: str) -> float:
-    v = _number(name, value, unit)
-    if not v >= 0:
-        raise TrajectoryError(f"{name}: must not be negative, got {v:g} {unit}", name)
-    return v
+    return V.number(name, value, unit, error=TrajectoryError, nonneg=True,
+                    maximum=MAX_MAGNITUDE)
 
 
 def _vector(name: str, value, shape: tuple, what: str) -> np.ndarray:
-    """``value`` as a finite float array of ``shape`` (None in ``shape`` matches any size)."""
-    try:
-        arr = np.array(value, dtype=float)
-    except (TypeError, ValueError):
-        raise TrajectoryError(
-            f"{name}: expected {what}, got {type(value).__name__}", name
-        ) from None
-    if arr.ndim != len(shape) or any(
-        n is not None and n != m for n, m in zip(shape, arr.shape, strict=True)
-    ):
-        raise TrajectoryError(f"{name}: expected {what}, got shape {arr.shape}", name)
-    if not np.all(np.isfinite(arr)):
-        raise TrajectoryError(f"{name}: must be finite, got {arr.tolist()}", name)
-    arr.flags.writeable = False
+    """``value`` as a finite read-only float array of ``shape`` (None in ``shape`` matches any
+    size; at most MAX_POINTS rows)."""
+    arr = V.vector(name, value, shape, what, error=TrajectoryError,
+                   max_size=MAX_POINTS * max(1, int(np.prod([s or 1 for s in shape]))))
+    if arr.size and float(np.max(np.abs(arr))) > MAX_MAGNITUDE:
+        raise TrajectoryError(f"{name}: values must be at most {MAX_MAGNITUDE:g} in magnitude",
+                              name)
     return arr
 
 
@@ -66,12 +57,20 @@ def _pose(name: str, value) -> np.ndarray:
 
 def _times(t) -> np.ndarray:
     """Times as a float array (any shape); NaN is refused, +-inf clamps like any other time."""
+    if isinstance(t, str | bytes | dict):
+        raise TrajectoryError(
+            f"t: expected a time or an array of times in s, got {V.type_name(t)}", "t")
     try:
         arr = np.asarray(t, dtype=float)
-    except (TypeError, ValueError):
+    except OverflowError:
+        raise TrajectoryError("t: a time is too large for a floating-point number",
+                              "t") from None
+    except (TypeError, ValueError, RecursionError):
         raise TrajectoryError(
             f"t: expected a time or an array of times in s, got {type(t).__name__}", "t"
         ) from None
+    if arr.size > MAX_TIMES:
+        raise TrajectoryError(f"t: {arr.size} times, more than the {MAX_TIMES} allowed", "t")
     if np.any(np.isnan(arr)):
         raise TrajectoryError("t: must not contain NaN", "t")
     return arr
@@ -79,4 +78,3 @@ def _times(t) -> np.ndarray:
 
 def _fmt_pose(pose) -> str:
     return "(" + ", ".join(f"{float(v):.4g}" for v in pose) + ") m, m, rad"
-

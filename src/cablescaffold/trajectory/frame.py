@@ -18,6 +18,10 @@ if TYPE_CHECKING:  # for the annotation only: base imports this module
 # well under a millimetre between samples, and the corners move along smooth curves in between.
 FRAME_CHECK_RATE = 200.0
 FRAME_CHECK_MIN_SAMPLES = 200
+# Most samples the frame check takes (2.8 hours of motion at FRAME_CHECK_RATE, ~0.5 s and
+# ~200 MB): a longer motion is almost always a speed limit given in the wrong unit, and
+# sampling it would take minutes and gigabytes before any answer.
+MAX_FRAME_CHECK_SAMPLES = 2_000_000
 
 
 def check_inside_frame(trajectory: Trajectory, rig: Rig | str, *, rate=FRAME_CHECK_RATE,
@@ -49,6 +53,14 @@ def check_inside_frame(trajectory: Trajectory, rig: Rig | str, *, rate=FRAME_CHE
 
     rig = load_rig(rig)
     r = _positive("rate", rate, "Hz")
+    samples = max(r * trajectory.duration, float(min_samples))
+    if samples > MAX_FRAME_CHECK_SAMPLES:
+        raise TrajectoryError(
+            f"duration: the motion lasts {trajectory.duration:.4g} s; checking it against the "
+            f"frame at {r:g} Hz needs {samples:.3g} samples, more than the "
+            f"{MAX_FRAME_CHECK_SAMPLES} allowed (are v_max and a_max in m/s and m/s^2?)",
+            "duration",
+        )
     if trajectory.duration > 0.0:
         smp = trajectory.sample(max(r, min_samples / trajectory.duration))
     else:

@@ -25,6 +25,7 @@ from matplotlib.collections import LineCollection  # noqa: E402
 from matplotlib.colors import Normalize  # noqa: E402
 from matplotlib.patches import Polygon  # noqa: E402
 
+from ..validate import atomic_path  # noqa: E402
 from .plots import COLORS, STYLE, draw_frame  # noqa: E402
 
 __all__ = ["animate", "animation_of", "AnimationResult", "FPS", "video_available"]
@@ -233,7 +234,8 @@ def animate(result, out: str | Path, fps: float = FPS, dpi: int = DPI,
     try:
         out.parent.mkdir(parents=True, exist_ok=True)
         paths = [out]
-        _save_blitted(fig, update, n, _BlitPillowWriter(fps=fps), out, dpi)
+        with atomic_path(out) as tmp:
+            _save_blitted(fig, update, n, _BlitPillowWriter(fps=fps), tmp, dpi)
         if mp4:
             import imageio_ffmpeg
 
@@ -241,7 +243,8 @@ def animate(result, out: str | Path, fps: float = FPS, dpi: int = DPI,
             with plt.rc_context({"animation.ffmpeg_path": imageio_ffmpeg.get_ffmpeg_exe()}):
                 writer = _BlitFFMpegWriter(fps=fps, codec="libx264",
                                            extra_args=["-pix_fmt", "yuv420p"])
-                _save_blitted(fig, update, n, writer, mp4_path, dpi)
+                with atomic_path(mp4_path) as tmp:
+                    _save_blitted(fig, update, n, writer, tmp, dpi)
             paths.append(mp4_path)
     finally:
         plt.close(fig)

@@ -21,6 +21,8 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
+from ..validate import atomic_path  # noqa: E402
+
 __all__ = [
     "plot_workspace",
     "save_figure",
@@ -66,7 +68,8 @@ def save_figure(fig, path: str | Path) -> Path:
     Path
     """
     p = Path(path)
-    fig.savefig(p, bbox_inches="tight")
+    with atomic_path(p) as tmp:
+        fig.savefig(tmp, bbox_inches="tight")
     plt.close(fig)
     return p
 

@@ -24,6 +24,8 @@ from pathlib import Path
 
 import numpy as np
 
+from ..validate import atomic_write_text
+
 __all__ = ["build_report", "write_report", "png_data_uri", "source_kind"]
 
 _CSS = """
@@ -201,8 +203,8 @@ def build_report(tables: dict | None = None, progress=None) -> str:
     -------
     str
     """
-    from ..version import __version__
     from ..model.workspace import workspace_map
+    from ..version import __version__
     from .paper import paper_tables
     from .plots import FIGURES, figure_kinds, plot, plot_workspace
 
@@ -276,5 +278,5 @@ def write_report(out: str | Path, tables: dict | None = None, progress=None) -> 
         raise InputError(f"out: '{d}' exists and is not a folder", "out")
     d.mkdir(parents=True, exist_ok=True)
     page = d / "index.html"
-    page.write_text(build_report(tables, progress), encoding="utf-8")
+    atomic_write_text(page, build_report(tables, progress), encoding="utf-8")
     return page
