@@ -60,6 +60,7 @@ from ..control import CONTROLLERS, DEFAULT_TENSION_SET, GAIN_UNITS
 from ..control.gains import convert_gains
 from ..errors import ScenarioError, TrajectoryError
 from ..model.rig import MAX_NAME, Rig, load_rig
+from ..packs import STATE
 
 __all__ = ["Scenario", "load_scenario", "scenario_names", "scenario_from_dict", "check_run",
            "PARAMS", "Param", "MAX_PLANT_STEPS", "MAX_CONTROL_SAMPLES", "MAX_RUN_BYTES"]
@@ -402,10 +403,11 @@ def _frame_check(traj, rig: Rig) -> None:
 
 def _run_bytes(n: int, samples: float, noise: bool) -> float:
     """Rough memory of a run, bytes: 8-byte values per control sample of the state log
-    (6 + 3n), the tension, duty and count logs (3n), the current noise (n, when any), the
-    plan's tables (10 + 7n: t, pose, velocity, acceleration, lengths, rates, encoder lengths,
-    planned tensions, voltages, currents, modes) and the result's derived arrays (3 + 4n)."""
-    per_sample = (6 + 3 * n) + 3 * n + (n if noise else 0) + (10 + 7 * n) + (3 + 4 * n)
+    (:data:`~cablescaffold.packs.STATE`), the tension, duty and count logs (3n), the current
+    noise (n, when any), the plan's tables (10 + 7n: t, pose, velocity, acceleration, lengths,
+    rates, encoder lengths, planned tensions, voltages, currents, modes) and the result's
+    derived arrays (3 + 4n)."""
+    per_sample = STATE.size(n) + 3 * n + (n if noise else 0) + (10 + 7 * n) + (3 + 4 * n)
     return 8.0 * per_sample * samples
 
 
