@@ -1,0 +1,1018 @@
+/* cablescaffold firmware core: requests, configuration, safety state machine, reference,
+ * controllers and telemetry. See cs_core_impl.h for which context owns which field, and
+ * firmware/README.md (## Core) for the state machine.
+ *
+ * The main loop (cs_core_rx/poll/tx) parses frames, checks every field against the table's
+ * ranges and answers the requests that touch only its own data (IDENTIFY, HEARTBEAT,
+ * CONFIG_RIG, CONFIG_CABLE). Every request that touches the state machine is posted in the
+ * one-request mailbox and executed by the next tick, which alone changes the state; the
+ * following poll sends its ACK or ERROR. So a command takes effect at a tick boundary and
+ * the control interrupt never sees a half-applied command.
+ */
+#include <math.h>
+#include <string.h>
+
+#include "cs_internal.h"
+
+#define MASK_RIG 0x80u
+#define MASK_ALL (MASK_RIG | ((1u << CS_FW_CABLES) - 1u))
+
+static uint8_t powered(uint8_t state)
+{
+    return (uint8_t)(state == CS_STATE_ARMED || state == CS_STATE_MOVING
+                     || state == CS_STATE_STOPPING);
+}
+
+static int32_t since(int32_t now, int32_t then)
+{
+    return (int32_t)((uint32_t)now - (uint32_t)then); /* wraps like the encoder counter */
+}
+
+/* ==== main loop ========================================================================= */
+
+void cs_core_init(cs_core_t *c, uint32_t build_id)
+{
+    uint8_t i;
+    memset(c, 0, sizeof *c);
+    c->build_id = build_id;
+    c->ctl.state = CS_STATE_BOOT; /* PWM off from the first instruction */
+    c->ctl.fault_cable = CS_CABLE_NONE;
+    for (i = 0; i < CS_FW_CABLES; i++) {
+        c->ctl.pwm[i] = 0;
+    }
+    c->ctl.enable = 0;
+    cs_parser_reset(&c->parser);
+    c->ctl.state = CS_STATE_DISARMED;
+}
+
+void cs_core_rx(cs_core_t *c, const uint8_t *bytes, size_t n)
+{
+    size_t i;
+    for (i = 0; i < n; i++) {
+        cs_parser_feed(c, bytes[i]);
+    }
+}
+
+void cs_core_deliver(cs_core_t *c, const uint8_t *body)
+{
+    uint8_t len = body[0], seq = body[1], id = body[2];
+    int expected = cs_h2m_len(id);
+    c->ms.rx_frames++;
+    c->rx_alive = (uint8_t)(c->rx_alive + 1u); /* any good frame feeds the heartbeat */
+    if (c->have_seq && seq != (uint8_t)(c->last_seq + 1u)) {
+        c->ms.rx_seq_gap++;
+    }
+    c->have_seq = 1;
+    c->last_seq = seq;
+    if (expected < 0) {
+        c->ms.rx_unknown++;
+    } else if ((int)len != expected) {
+        c->ms.rx_bad_size++;
+    } else if (id == CS_MSG_ESTOP) {
+        c->estop_req = 1; /* at once, even if the queue below is full */
+    }
+    if (c->rxq_count >= CS_RX_FRAMES) {
+        c->ms.rx_dropped++;
+        return;
+    }
+    {
+        cs_rx_frame_t *f = &c->rxq[(uint8_t)((c->rxq_head + c->rxq_count) % CS_RX_FRAMES)];
+        f->len = len;
+        f->seq = seq;
+        f->id = id;
+        memcpy(f->payload, body + 3, len);
+        c->rxq_count++;
+    }
+}
+
+static void reply(cs_core_t *c, uint8_t id, uint8_t seq, const uint8_t *payload, uint8_t len)
+{
+    uint8_t slot;
+    if (c->reply_count >= CS_REPLY_SLOTS) {
+        c->ms.tx_dropped++;
+        return;
+    }
+    slot = (uint8_t)((c->reply_head + c->reply_count) % CS_REPLY_SLOTS);
+    c->reply_len[slot] = cs_frame_build(c->reply[slot], id, seq, payload, len);
+    c->reply_count++;
+}
+
+static void send_error(cs_core_t *c, uint8_t req, uint8_t seq, uint8_t code, uint8_t field,
+                       uint8_t cable)
+{
+    cs_msg_error_t m;
+    uint8_t p[CS_LEN_ERROR];
+    m.msg_id = req;
+    m.code = code;
+    m.field = field;
+    m.cable = cable;
+    m.state = c->ctl.state;
+    cs_encode_error(p, &m);
+    c->ms.refused++;
+    reply(c, CS_MSG_ERROR, seq, p, CS_LEN_ERROR);
+}
+
+static void send_ack(cs_core_t *c, uint8_t req, uint8_t seq, uint8_t state, uint32_t value)
+{
+    cs_msg_ack_t m;
+    uint8_t p[CS_LEN_ACK];
+    m.msg_id = req;
+    m.state = state;
+    m.value = value;
+    cs_encode_ack(p, &m);
+    reply(c, CS_MSG_ACK, seq, p, CS_LEN_ACK);
+}
+
+static void send_identify(cs_core_t *c, uint8_t seq)
+{
+    cs_msg_identify_reply_t m;
+    uint8_t p[CS_LEN_IDENTIFY_REPLY];
+    m.protocol_version = CS_PROTOCOL_VERSION;
+    m.fw_version = CS_FIRMWARE_VERSION;
+    m.build_id = c->build_id;
+    m.config_crc = c->main_cfg ? c->main_crc : 0u;
+    m.cables = CS_FW_CABLES;
+    m.state = c->ctl.state;
+    m.max_payload = CS_MAX_PAYLOAD;
+    m.stream_k = CS_STREAM_K;
+    m.queue_points = CS_QUEUE_POINTS;
+    cs_encode_identify_reply(p, &m);
+    reply(c, CS_MSG_IDENTIFY_REPLY, seq, p, CS_LEN_IDENTIFY_REPLY);
+}
+
+static void send_status(cs_core_t *c, uint8_t seq, const cs_snapshot_t *s)
+{
+    cs_msg_status_reply_t m;
+    uint8_t p[CS_LEN_STATUS_REPLY];
+    m.state = s->state;
+    m.fault = s->fault;
+    m.fault_cable = s->fault_cable;
+    m.stop_cause = s->stop_cause;
+    m.latched = s->latched;
+    m.flags = (uint8_t)(s->flags | (c->staged_mask == MASK_ALL ? 8u : 0u));
+    m.queue = s->queue;
+    m.tick = s->tick;
+    m.rx_frames = c->ms.rx_frames;
+    m.rx_bad_crc = c->ms.rx_bad_crc;
+    m.rx_bad_len = c->ms.rx_bad_len;
+    m.rx_garbage = c->ms.rx_garbage;
+    m.rx_unknown = c->ms.rx_unknown;
+    m.rx_bad_size = c->ms.rx_bad_size;
+    m.rx_seq_gap = c->ms.rx_seq_gap;
+    m.rx_dropped = c->ms.rx_dropped;
+    m.tx_dropped = c->ms.tx_dropped;
+    m.tlm_dropped = s->tlm_dropped;
+    m.refused = c->ms.refused;
+    m.underruns = s->underruns;
+    m.heartbeat_losses = s->heartbeat_losses;
+    m.encoder_events = s->encoder_events;
+    cs_encode_status_reply(p, &m);
+    reply(c, CS_MSG_STATUS_REPLY, seq, p, CS_LEN_STATUS_REPLY);
+}
+
+static void post(cs_core_t *c, const cs_rx_frame_t *f)
+{
+    c->mb.id = f->id;
+    c->mb.seq = f->seq;
+    CS_BARRIER();
+    c->mb.flag = CS_MB_POSTED;
+}
+
+uint8_t cs_config_validate(const cs_config_t *cfg, uint8_t mask, uint8_t *field,
+                           uint8_t *cable)
+{
+    uint8_t i, f;
+    *field = CS_FIELD_NONE;
+    *cable = CS_CABLE_NONE;
+    if (!(mask & MASK_RIG)) {
+        return CS_ERR_CONFIG_INCOMPLETE;
+    }
+    for (i = 0; i < CS_FW_CABLES; i++) {
+        if (!(mask & (1u << i))) {
+            *cable = i;
+            return CS_ERR_CONFIG_INCOMPLETE;
+        }
+    }
+    f = cs_check_config_rig(&cfg->rig);
+    if (f != CS_FIELD_NONE) {
+        *field = f;
+        return CS_ERR_BAD_VALUE;
+    }
+    /* the heartbeat timeout spans at least two ticks */
+    if ((float)cfg->rig.heartbeat_ms * cfg->rig.rate_hz < 2000.0f) {
+        *field = 1;
+        return CS_ERR_BAD_VALUE;
+    }
+    for (i = 0; i < CS_FW_CABLES; i++) {
+        const cs_msg_config_cable_t *k = &cfg->cable[i];
+        *cable = i;
+        f = cs_check_config_cable(k);
+        if (f == CS_FIELD_NONE && k->index != i) {
+            f = 0;
+        }
+        /* a range of lengths, its counts exact in single precision (< 2^23) */
+        if (f == CS_FIELD_NONE
+            && !(k->l_max > k->l_min && (k->l_max - k->l_min) * k->cpm < 8388608.0f)) {
+            f = 9;
+        }
+        if (f != CS_FIELD_NONE) {
+            *field = f;
+            return CS_ERR_BAD_VALUE;
+        }
+    }
+    *cable = CS_CABLE_NONE;
+    return CS_ERR_OK;
+}
+
+uint32_t cs_config_crc(const cs_config_t *cfg)
+{
+    uint8_t buf[CS_LEN_CONFIG_CABLE];
+    uint32_t crc = 0xFFFFFFFFu;
+    uint8_t i;
+    cs_encode_config_rig(buf, &cfg->rig);
+    crc = cs_crc32_update(crc, buf, CS_LEN_CONFIG_RIG);
+    for (i = 0; i < CS_FW_CABLES; i++) {
+        cs_encode_config_cable(buf, &cfg->cable[i]);
+        crc = cs_crc32_update(crc, buf, CS_LEN_CONFIG_CABLE);
+    }
+    return crc ^ 0xFFFFFFFFu;
+}
+
+/* one step of the periodic check of the active configuration against its CRC (one message
+ * per call: bounded main-loop time) */
+static void crc_check_step(cs_core_t *c)
+{
+    uint8_t buf[CS_LEN_CONFIG_CABLE];
+    const cs_config_t *a = &c->ctl.active;
+    if (!c->main_cfg) {
+        return;
+    }
+    if (c->crc_step == 0u) {
+        cs_encode_config_rig(buf, &a->rig);
+        c->crc_acc = cs_crc32_update(0xFFFFFFFFu, buf, CS_LEN_CONFIG_RIG);
+    } else {
+        cs_encode_config_cable(buf, &a->cable[c->crc_step - 1u]);
+        c->crc_acc = cs_crc32_update(c->crc_acc, buf, CS_LEN_CONFIG_CABLE);
+    }
+    if (++c->crc_step > CS_FW_CABLES) {
+        c->crc_step = 0;
+        if ((c->crc_acc ^ 0xFFFFFFFFu) != c->main_crc) {
+            c->crc_fault_req = 1;
+        }
+    }
+}
+
+/* a request from the receive queue: answered now, or posted to the tick */
+static void handle(cs_core_t *c, cs_rx_frame_t *f)
+{
+    int expected = cs_h2m_len(f->id);
+    const cs_ctl_t *ctl = &c->ctl;
+    uint8_t field;
+    if (expected < 0) {
+        send_error(c, f->id, f->seq, CS_ERR_UNKNOWN_MSG, CS_FIELD_NONE, CS_CABLE_NONE);
+        return;
+    }
+    if ((int)f->len != expected) {
+        send_error(c, f->id, f->seq, CS_ERR_BAD_SIZE, CS_FIELD_NONE, CS_CABLE_NONE);
+        return;
+    }
+    switch (f->id) {
+    case CS_MSG_IDENTIFY:
+        send_identify(c, f->seq);
+        return;
+    case CS_MSG_HEARTBEAT:
+        send_ack(c, f->id, f->seq, ctl->state, 0);
+        return;
+    case CS_MSG_CONFIG_RIG: {
+        cs_msg_config_rig_t m;
+        cs_decode_config_rig(f->payload, &m);
+        field = cs_check_config_rig(&m);
+        if (field != CS_FIELD_NONE) {
+            send_error(c, f->id, f->seq, CS_ERR_BAD_VALUE, field, CS_CABLE_NONE);
+            return;
+        }
+        c->staged.rig = m;
+        c->staged_mask |= MASK_RIG;
+        send_ack(c, f->id, f->seq, ctl->state, 0);
+        return;
+    }
+    case CS_MSG_CONFIG_CABLE: {
+        cs_msg_config_cable_t m;
+        cs_decode_config_cable(f->payload, &m);
+        field = cs_check_config_cable(&m);
+        if (field != CS_FIELD_NONE) {
+            send_error(c, f->id, f->seq, CS_ERR_BAD_VALUE, field,
+                       m.index < CS_FW_CABLES ? m.index : CS_CABLE_NONE);
+            return;
+        }
+        c->staged.cable[m.index] = m;
+        c->staged_mask = (uint8_t)(c->staged_mask | (1u << m.index));
+        send_ack(c, f->id, f->seq, ctl->state, 0);
+        return;
+    }
+    case CS_MSG_CONFIG_COMMIT: {
+        uint8_t cable;
+        uint8_t code = cs_config_validate(&c->staged, c->staged_mask, &field, &cable);
+        if (code != CS_ERR_OK) {
+            send_error(c, f->id, f->seq, code, field, cable);
+            return;
+        }
+        c->mb.req.crc = cs_config_crc(&c->staged);
+        post(c, f);
+        return;
+    }
+    case CS_MSG_HOME:
+        cs_decode_home(f->payload, &c->mb.req.home);
+        field = cs_check_home(&c->mb.req.home);
+        break;
+    case CS_MSG_ARM:
+        cs_decode_arm(f->payload, &c->mb.req.arm);
+        field = CS_FIELD_NONE;
+        break;
+    case CS_MSG_MOVE: {
+        cs_msg_move_t m;
+        uint8_t code;
+        cs_decode_move(f->payload, &m);
+        field = cs_check_move(&m);
+        if (field != CS_FIELD_NONE) {
+            break;
+        }
+        code = !ctl->configured ? CS_ERR_NOT_CONFIGURED
+             : !ctl->homed ? CS_ERR_NOT_HOMED
+             : ctl->state != CS_STATE_ARMED ? CS_ERR_BAD_STATE
+             : !ctl->pose_valid ? CS_ERR_POSE_UNKNOWN : CS_ERR_OK;
+        if (code == CS_ERR_OK) {
+            /* ARMED: the tick does not move the reference pose, so it can be read here;
+             * the tick checks again that the plan starts where it is */
+            code = cs_plan_move(&ctl->active, ctl->pose, &m, &c->mb.req.plan, &field);
+        }
+        if (code != CS_ERR_OK) {
+            send_error(c, f->id, f->seq, code, field, CS_CABLE_NONE);
+            return;
+        }
+        post(c, f);
+        return;
+    }
+    case CS_MSG_STREAM_POINTS: {
+        cs_msg_stream_points_t *m = &c->mb.req.stream;
+        uint8_t j, i;
+        cs_decode_stream_points(f->payload, m);
+        for (j = 0; j < CS_STREAM_K; j++) {
+            if (m->mode[j] != 0u) {
+                send_error(c, f->id, f->seq, CS_ERR_NOT_SUPPORTED, 5, CS_CABLE_NONE);
+                return;
+            }
+        }
+        field = cs_check_stream_points(m);
+        if (field != CS_FIELD_NONE) {
+            break;
+        }
+        if (!ctl->configured || !ctl->homed) {
+            send_error(c, f->id, f->seq,
+                       !ctl->configured ? CS_ERR_NOT_CONFIGURED : CS_ERR_NOT_HOMED,
+                       CS_FIELD_NONE, CS_CABLE_NONE);
+            return;
+        }
+        for (j = 0; j < m->count; j++) {
+            for (i = 0; i < CS_FW_CABLES; i++) {
+                const cs_msg_config_cable_t *k = &ctl->active.cable[i];
+                float r = m->ref[j * CS_FW_CABLES + i];
+                float l = ctl->l_home[i] - r / k->cpm;
+                if (!(l >= k->l_min && l <= k->l_max)) {
+                    send_error(c, f->id, f->seq, CS_ERR_RANGE, 3, i);
+                    return;
+                }
+                if (j > 0u && fabsf(r - m->ref[(j - 1u) * CS_FW_CABLES + i])
+                                  > (float)ctl->active.rig.jump_limit) {
+                    send_error(c, f->id, f->seq, CS_ERR_JUMP, 3, i);
+                    return;
+                }
+            }
+        }
+        post(c, f);
+        return;
+    }
+    default: /* DISARM, STOP, ESTOP, CLEAR, STATUS: no payload */
+        field = CS_FIELD_NONE;
+        break;
+    }
+    if (field != CS_FIELD_NONE) {
+        send_error(c, f->id, f->seq, CS_ERR_BAD_VALUE, field, CS_CABLE_NONE);
+        return;
+    }
+    post(c, f);
+}
+
+/* the tick executed the posted request: answer it */
+static void finish(cs_core_t *c)
+{
+    cs_mailbox_t *mb = &c->mb;
+    if (mb->code != CS_ERR_OK) {
+        send_error(c, mb->id, mb->seq, mb->code, mb->field, mb->cable);
+        return;
+    }
+    if (mb->id == CS_MSG_STATUS) {
+        send_status(c, mb->seq, &mb->snap);
+        return;
+    }
+    if (mb->id == CS_MSG_CONFIG_COMMIT) {
+        c->main_crc = mb->req.crc;
+        c->main_cfg = 1;
+        c->crc_step = 0;
+        send_ack(c, mb->id, mb->seq, mb->state, c->main_crc);
+        return;
+    }
+    send_ack(c, mb->id, mb->seq, mb->state, 0);
+}
+
+void cs_core_poll(cs_core_t *c)
+{
+    if (c->mb.flag == CS_MB_DONE) {
+        CS_BARRIER();
+        finish(c);
+        CS_BARRIER();
+        c->mb.flag = CS_MB_FREE;
+    }
+    /* one reply per request: handle a request only when its reply has a slot */
+    while (c->mb.flag == CS_MB_FREE && c->rxq_count > 0u && c->reply_count < CS_REPLY_SLOTS) {
+        cs_rx_frame_t *f = &c->rxq[c->rxq_head];
+        handle(c, f);
+        c->rxq_head = (uint8_t)((c->rxq_head + 1u) % CS_RX_FRAMES);
+        c->rxq_count--;
+    }
+    if (c->mb.flag == CS_MB_FREE) { /* not while a CONFIG_COMMIT may be rewriting it */
+        crc_check_step(c);
+    }
+}
+
+size_t cs_core_tx(cs_core_t *c, uint8_t *buf, size_t max)
+{
+    size_t n = 0;
+    while (n < max) {
+        const uint8_t *fr;
+        size_t len, k;
+        if (c->tx_kind == 0u) {
+            if (c->reply_count > 0u) {
+                c->tx_kind = 1;
+            } else if (c->tlm_head != c->tlm_tail) {
+                CS_BARRIER();
+                c->tx_kind = 2;
+            } else {
+                break;
+            }
+            c->tx_pos = 0;
+        }
+        if (c->tx_kind == 1u) {
+            fr = c->reply[c->reply_head];
+            len = c->reply_len[c->reply_head];
+        } else {
+            fr = c->tlm[c->tlm_tail % CS_TLM_SLOTS];
+            len = CS_TLM_FRAME;
+        }
+        k = len - c->tx_pos;
+        if (k > max - n) {
+            k = max - n;
+        }
+        memcpy(buf + n, fr + c->tx_pos, k);
+        n += k;
+        c->tx_pos = (uint8_t)(c->tx_pos + k);
+        if (c->tx_pos >= len) {
+            if (c->tx_kind == 1u) {
+                c->reply_head = (uint8_t)((c->reply_head + 1u) % CS_REPLY_SLOTS);
+                c->reply_count--;
+            } else {
+                CS_BARRIER();
+                c->tlm_tail = (uint8_t)(c->tlm_tail + 1u);
+            }
+            c->tx_kind = 0;
+        }
+    }
+    return n;
+}
+
+/* ==== tick ============================================================================== */
+
+static void clear_motion(cs_ctl_t *k)
+{
+    uint8_t i;
+    k->source = CS_SRC_NONE;
+    k->q_count = 0;
+    k->q_end_flag = 0;
+    for (i = 0; i < CS_FW_CABLES; i++) {
+        k->integ[i] = 0.0f;
+    }
+}
+
+static void fault(cs_core_t *c, uint8_t code, uint8_t cable)
+{
+    cs_ctl_t *k = &c->ctl;
+    k->latched = (uint16_t)(k->latched | (1u << (code - 1u)));
+    if (code == CS_FAULT_ENCODER || code == CS_FAULT_COUNT_JUMP) {
+        k->homed = 0; /* the counts no longer measure the cords */
+        k->pose_valid = 0;
+    }
+    if (k->state == CS_STATE_FAULT) {
+        return;
+    }
+    k->state = CS_STATE_FAULT;
+    k->fault = code;
+    k->fault_cable = cable;
+    clear_motion(k);
+}
+
+static void ref_from_pose(cs_ctl_t *k)
+{
+    float l[CS_FW_CABLES];
+    uint8_t i;
+    cs_ik(&k->active, k->pose, l);
+    for (i = 0; i < CS_FW_CABLES; i++) {
+        k->ref[i] = (k->l_home[i] - l[i]) * k->active.cable[i].cpm;
+    }
+}
+
+/* category-1 stop: every cord's reference velocity scaled by one factor that falls linearly
+ * from 1 to 0, so that the fastest cord decelerates at stop_decel */
+static void start_stop(cs_core_t *c, uint8_t cause, uint8_t to_disarm)
+{
+    cs_ctl_t *k = &c->ctl;
+    float peak = 0.0f;
+    uint8_t i;
+    k->stop_cause = cause;
+    k->stop_to_disarm = to_disarm;
+    k->q_count = 0;
+    k->q_end_flag = 0;
+    if (k->state != CS_STATE_MOVING) {
+        if (k->state == CS_STATE_ARMED && to_disarm) {
+            k->state = CS_STATE_DISARMED; /* at rest already: power off */
+            clear_motion(k);
+        }
+        return;
+    }
+    for (i = 0; i < CS_FW_CABLES; i++) {
+        float v = k->vel[i] / k->active.cable[i].cpm; /* m per tick */
+        k->stop_vel[i] = k->vel[i];
+        if (fabsf(v) > peak) {
+            peak = fabsf(v);
+        }
+    }
+    peak /= k->dt; /* m/s */
+    k->stop_f = 1.0f;
+    k->stop_df = peak > 1e-9f ? k->active.rig.stop_decel * k->dt / peak : 1.0f;
+    if (k->source == CS_SRC_MOVE) {
+        /* profile time of the last reference (move_k was advanced past it) */
+        k->tau = k->move_k > 0u ? (float)(k->move_k - 1u) * k->dt : 0.0f;
+    }
+    k->state = CS_STATE_STOPPING;
+}
+
+static void activate(cs_core_t *c, const cs_config_t *cfg, uint32_t crc)
+{
+    cs_ctl_t *k = &c->ctl;
+    float hb;
+    k->active = *cfg;
+    k->active_crc = crc;
+    k->configured = 1;
+    k->homed = 0; /* new geometry or counts per metre: home again */
+    k->pose_valid = 0;
+    k->dt = 1.0f / cfg->rig.rate_hz;
+    hb = (float)cfg->rig.heartbeat_ms * cfg->rig.rate_hz / 1000.0f;
+    k->hb_ticks = (uint32_t)hb;
+    k->hb_count = 0;
+    c->tlm_div = 0;
+}
+
+uint8_t cs_config_apply(cs_core_t *c, const cs_config_t *cfg, uint8_t *field, uint8_t *cable)
+{
+    uint8_t code = cs_config_validate(cfg, MASK_ALL, field, cable);
+    uint32_t crc;
+    if (code != CS_ERR_OK) {
+        return code;
+    }
+    if (c->ctl.state != CS_STATE_DISARMED || c->mb.flag != CS_MB_FREE) {
+        return CS_ERR_BAD_STATE;
+    }
+    c->staged = *cfg;
+    c->staged_mask = MASK_ALL;
+    crc = cs_config_crc(cfg);
+    activate(c, cfg, crc);
+    c->main_crc = crc;
+    c->main_cfg = 1;
+    c->crc_step = 0;
+    return CS_ERR_OK;
+}
+
+static uint8_t exec_stream(cs_core_t *c)
+{
+    cs_ctl_t *k = &c->ctl;
+    const cs_msg_stream_points_t *m = &c->mb.req.stream;
+    uint32_t now = c->ts.tick;
+    const float *prev;
+    uint8_t i, j;
+    uint8_t streaming = (uint8_t)(k->state == CS_STATE_MOVING && k->source == CS_SRC_STREAM);
+    if (!(k->state == CS_STATE_ARMED || streaming)) {
+        return CS_ERR_BAD_STATE;
+    }
+    if (streaming || k->q_count > 0u) {
+        if (m->start_tick != k->q_tick + k->q_count) {
+            c->mb.field = 0;
+            return CS_ERR_NOT_CONTIGUOUS;
+        }
+    } else if ((int32_t)(m->start_tick - now) < 0) {
+        c->mb.field = 0;
+        return CS_ERR_LATE;
+    }
+    if (m->count > CS_QUEUE_POINTS - k->q_count) {
+        return CS_ERR_QUEUE_FULL;
+    }
+    prev = k->q_count > 0u
+         ? k->q[(uint8_t)((k->q_head + k->q_count - 1u) % CS_QUEUE_POINTS)].ref : k->ref;
+    for (i = 0; i < CS_FW_CABLES; i++) {
+        if (fabsf(m->ref[i] - prev[i]) > (float)k->active.rig.jump_limit) {
+            c->mb.field = 3;
+            c->mb.cable = i;
+            return CS_ERR_JUMP;
+        }
+    }
+    if (k->q_count == 0u) {
+        k->q_tick = m->start_tick;
+    }
+    for (j = 0; j < m->count; j++) {
+        cs_point_t *p = &k->q[(uint8_t)((k->q_head + k->q_count) % CS_QUEUE_POINTS)];
+        for (i = 0; i < CS_FW_CABLES; i++) {
+            p->ref[i] = m->ref[j * CS_FW_CABLES + i];
+            p->ff[i] = m->ff[j * CS_FW_CABLES + i];
+        }
+        k->q_count++;
+    }
+    k->q_end_flag = (uint8_t)(m->flags & CS_STREAM_FLAG_END);
+    return CS_ERR_OK;
+}
+
+/* execute the posted request (tick context); sets the result in the mailbox */
+static void execute(cs_core_t *c, const cs_inputs_t *in)
+{
+    cs_mailbox_t *mb = &c->mb;
+    cs_ctl_t *k = &c->ctl;
+    uint8_t code = CS_ERR_OK;
+    uint8_t i;
+    mb->field = CS_FIELD_NONE;
+    mb->cable = CS_CABLE_NONE;
+    switch (mb->id) {
+    case CS_MSG_STATUS: {
+        cs_snapshot_t *s = &mb->snap;
+        s->state = k->state;
+        s->fault = k->fault;
+        s->fault_cable = k->fault_cable;
+        s->stop_cause = k->stop_cause;
+        s->latched = k->latched;
+        s->flags = (uint8_t)((k->configured ? 1u : 0u) | (k->homed ? 2u : 0u)
+                             | (k->pose_valid ? 4u : 0u));
+        s->queue = k->q_count;
+        s->tick = c->ts.tick;
+        s->tlm_dropped = c->ts.tlm_dropped;
+        s->underruns = c->ts.underruns;
+        s->heartbeat_losses = c->ts.heartbeat_losses;
+        s->encoder_events = c->ts.encoder_events;
+        break;
+    }
+    case CS_MSG_CONFIG_COMMIT:
+        if (k->state != CS_STATE_DISARMED) {
+            code = CS_ERR_BAD_STATE;
+        } else {
+            activate(c, &c->staged, mb->req.crc);
+        }
+        break;
+    case CS_MSG_HOME: {
+        float l[CS_FW_CABLES];
+        if (!k->configured) {
+            code = CS_ERR_NOT_CONFIGURED;
+            break;
+        }
+        if (k->state != CS_STATE_DISARMED) {
+            code = CS_ERR_BAD_STATE;
+            break;
+        }
+        {
+            float pose[3];
+            pose[0] = mb->req.home.x;
+            pose[1] = mb->req.home.y;
+            pose[2] = mb->req.home.theta;
+            cs_ik(&k->active, pose, l);
+            for (i = 0; i < CS_FW_CABLES; i++) {
+                if (!(l[i] >= k->active.cable[i].l_min && l[i] <= k->active.cable[i].l_max)) {
+                    code = CS_ERR_RANGE;
+                    mb->cable = i;
+                }
+            }
+            if (code != CS_ERR_OK) {
+                break;
+            }
+            for (i = 0; i < 3u; i++) {
+                k->pose[i] = pose[i];
+            }
+        }
+        for (i = 0; i < CS_FW_CABLES; i++) {
+            k->l_home[i] = l[i];
+            k->home_counts[i] = in->counts[i];
+            k->ref[i] = k->prev_ref[i] = k->vel[i] = k->ff[i] = k->integ[i] = 0.0f;
+        }
+        k->homed = 1;
+        k->pose_valid = 1;
+        break;
+    }
+    case CS_MSG_ARM:
+        if (k->state != CS_STATE_DISARMED) {
+            code = CS_ERR_BAD_STATE;
+        } else if (!k->configured) {
+            code = CS_ERR_NOT_CONFIGURED;
+        } else if (!k->homed) {
+            code = CS_ERR_NOT_HOMED;
+        } else if (mb->req.arm.config_crc != k->active_crc) {
+            code = CS_ERR_CRC_MISMATCH;
+            mb->field = 0;
+        } else {
+            for (i = 0; i < CS_FW_CABLES; i++) {
+                float e = k->ref[i] - (float)since(in->counts[i], k->home_counts[i]);
+                if (fabsf(e) > k->active.cable[i].ferr_limit) {
+                    code = CS_ERR_FOLLOWING;
+                    mb->cable = i;
+                }
+            }
+            if (code == CS_ERR_OK) {
+                clear_motion(k);
+                for (i = 0; i < CS_FW_CABLES; i++) {
+                    k->prev_ref[i] = k->ref[i];
+                    k->vel[i] = 0.0f;
+                }
+                k->hb_count = 0;
+                k->stop_cause = CS_STOP_NONE;
+                k->stop_to_disarm = 0;
+                k->state = CS_STATE_ARMED;
+            }
+        }
+        break;
+    case CS_MSG_DISARM:
+        if (k->state == CS_STATE_ARMED) {
+            clear_motion(k);
+            k->state = CS_STATE_DISARMED;
+        } else if (k->state != CS_STATE_DISARMED) {
+            code = CS_ERR_BAD_STATE;
+        }
+        break;
+    case CS_MSG_MOVE:
+        if (k->state != CS_STATE_ARMED || !k->pose_valid || k->q_count > 0u
+            || memcmp(mb->req.plan.p0, k->pose, sizeof k->pose) != 0) {
+            code = CS_ERR_BAD_STATE;
+        } else {
+            k->plan = mb->req.plan;
+            k->source = CS_SRC_MOVE;
+            k->move_k = 0;
+            for (i = 0; i < CS_FW_CABLES; i++) {
+                k->ff[i] = 0.0f;
+            }
+            k->state = CS_STATE_MOVING;
+        }
+        break;
+    case CS_MSG_STREAM_POINTS:
+        code = exec_stream(c);
+        break;
+    case CS_MSG_STOP:
+        if (k->state == CS_STATE_MOVING) {
+            start_stop(c, CS_STOP_STOP_CMD, 0);
+        } else if (k->state == CS_STATE_ARMED) {
+            k->q_count = 0; /* a stream not yet started is cancelled */
+            k->q_end_flag = 0;
+            k->stop_cause = CS_STOP_STOP_CMD;
+        }
+        break;
+    case CS_MSG_ESTOP:
+        fault(c, CS_FAULT_ESTOP, CS_CABLE_NONE);
+        c->estop_req = 0;
+        break;
+    case CS_MSG_CLEAR:
+        if (k->state == CS_STATE_FAULT) {
+            k->state = CS_STATE_DISARMED;
+            k->fault = CS_FAULT_NONE;
+            k->fault_cable = CS_CABLE_NONE;
+            k->latched = 0;
+        }
+        break;
+    default:
+        code = CS_ERR_UNKNOWN_MSG;
+        break;
+    }
+    mb->code = code;
+    mb->state = k->state;
+}
+
+/* the reference of this tick (ARMED holds it; MOVING follows the MOVE or the queue;
+ * STOPPING ramps down) */
+static void reference(cs_core_t *c)
+{
+    cs_ctl_t *k = &c->ctl;
+    uint32_t now = c->ts.tick;
+    uint8_t i;
+    if (k->state == CS_STATE_ARMED && k->q_count > 0u && (int32_t)(now - k->q_tick) >= 0) {
+        k->state = CS_STATE_MOVING;
+        k->source = CS_SRC_STREAM;
+        k->pose_valid = 0; /* the host's trajectory: the pose is no longer known here */
+    }
+    if (k->state == CS_STATE_MOVING && k->source == CS_SRC_MOVE) {
+        float tau = (float)k->move_k * k->dt;
+        cs_plan_eval(&k->plan, tau, k->pose);
+        ref_from_pose(k);
+        k->move_k++;
+        if (tau >= k->plan.t_total) {
+            k->source = CS_SRC_NONE;
+            k->state = CS_STATE_ARMED;
+        }
+    } else if (k->state == CS_STATE_MOVING && k->source == CS_SRC_STREAM) {
+        if (k->q_count == 0u) {
+            c->ts.underruns++;
+            start_stop(c, CS_STOP_UNDERRUN, 0);
+        } else {
+            const cs_point_t *p = &k->q[k->q_head];
+            for (i = 0; i < CS_FW_CABLES; i++) {
+                k->ref[i] = p->ref[i];
+                k->ff[i] = p->ff[i];
+            }
+            k->q_head = (uint8_t)((k->q_head + 1u) % CS_QUEUE_POINTS);
+            k->q_count--;
+            k->q_tick++;
+            if (k->q_count == 0u && k->q_end_flag) {
+                k->q_end_flag = 0;
+                k->source = CS_SRC_NONE;
+                k->state = CS_STATE_ARMED; /* holds the last point (and its feed-forward) */
+            }
+        }
+    }
+    if (k->state == CS_STATE_STOPPING) {
+        uint8_t done;
+        k->stop_f -= k->stop_df;
+        if (k->stop_f < 0.0f) {
+            k->stop_f = 0.0f;
+        }
+        done = (uint8_t)(k->stop_f <= 0.0f);
+        if (k->source == CS_SRC_MOVE) {
+            k->tau += k->stop_f * k->dt;
+            if (k->tau >= k->plan.t_total) {
+                done = 1;
+            }
+            cs_plan_eval(&k->plan, k->tau, k->pose);
+            ref_from_pose(k);
+        } else {
+            for (i = 0; i < CS_FW_CABLES; i++) {
+                k->ref[i] += k->stop_f * k->stop_vel[i];
+            }
+        }
+        if (done) {
+            k->source = CS_SRC_NONE;
+            if (k->stop_to_disarm) {
+                k->state = CS_STATE_DISARMED;
+                clear_motion(k);
+            } else {
+                k->state = CS_STATE_ARMED;
+            }
+        }
+    }
+    for (i = 0; i < CS_FW_CABLES; i++) { /* this tick's step: the velocity a stop ramps */
+        k->vel[i] = k->ref[i] - k->prev_ref[i];
+        k->prev_ref[i] = k->ref[i];
+    }
+}
+
+static void telemetry(cs_core_t *c, const cs_inputs_t *in)
+{
+    cs_msg_telemetry_t m;
+    uint8_t p[CS_LEN_TELEMETRY];
+    const cs_ctl_t *k = &c->ctl;
+    uint8_t i;
+    if ((uint8_t)(c->tlm_head - c->tlm_tail) >= CS_TLM_SLOTS) {
+        c->ts.tlm_dropped++;
+        c->tlm_seq++; /* the gap shows the loss to the host */
+        return;
+    }
+    m.tick = c->ts.tick;
+    m.state = k->state;
+    m.fault = k->fault;
+    m.queue = k->q_count;
+    for (i = 0; i < CS_FW_CABLES; i++) {
+        m.counts[i] = k->homed ? since(in->counts[i], k->home_counts[i]) : in->counts[i];
+        m.ref[i] = k->ref[i];
+        m.pwm[i] = k->pwm[i];
+        m.adc[i] = in->adc[i];
+    }
+    cs_encode_telemetry(p, &m);
+    cs_frame_build(c->tlm[c->tlm_head % CS_TLM_SLOTS], CS_MSG_TELEMETRY, c->tlm_seq, p,
+                   CS_LEN_TELEMETRY);
+    CS_BARRIER();
+    c->tlm_head = (uint8_t)(c->tlm_head + 1u);
+    c->tlm_seq++;
+}
+
+void cs_core_tick(cs_core_t *c, const cs_inputs_t *in, cs_outputs_t *out)
+{
+    cs_ctl_t *k = &c->ctl;
+    uint8_t i;
+    /* 1. encoders: an impossible transition or a jump of the count */
+    for (i = 0; i < CS_FW_CABLES; i++) {
+        if (k->configured && k->have_counts) {
+            int32_t d = since(in->counts[i], k->last_counts[i]);
+            uint32_t mag = d < 0 ? (uint32_t)0u - (uint32_t)d : (uint32_t)d;
+            uint8_t ev = in->encoder_error[i] ? CS_FAULT_ENCODER
+                       : mag > k->active.rig.jump_limit ? CS_FAULT_COUNT_JUMP : 0u;
+            if (ev) {
+                c->ts.encoder_events++;
+                if (powered(k->state)) {
+                    fault(c, ev, i);
+                } else {
+                    k->homed = 0;
+                    k->pose_valid = 0;
+                }
+            }
+        }
+        k->last_counts[i] = in->counts[i];
+    }
+    k->have_counts = 1;
+    /* 2. requests */
+    if (c->estop_req) {
+        c->estop_req = 0;
+        fault(c, CS_FAULT_ESTOP, CS_CABLE_NONE);
+    }
+    if (c->crc_fault_req) {
+        c->crc_fault_req = 0;
+        if (k->configured) {
+            fault(c, CS_FAULT_CONFIG_CRC, CS_CABLE_NONE);
+        }
+    }
+    if (c->mb.flag == CS_MB_POSTED) {
+        CS_BARRIER();
+        execute(c, in);
+        CS_BARRIER();
+        c->mb.flag = CS_MB_DONE;
+    }
+    /* 3. host heartbeat: any good frame feeds it */
+    if (c->rx_alive != k->hb_seen) {
+        k->hb_seen = c->rx_alive;
+        k->hb_count = 0;
+    } else if (k->hb_count < 0xFFFFFFFFu) {
+        k->hb_count++;
+    }
+    if ((k->state == CS_STATE_ARMED || k->state == CS_STATE_MOVING) && k->configured
+        && k->hb_count > k->hb_ticks) {
+        c->ts.heartbeat_losses++;
+        start_stop(c, CS_STOP_HEARTBEAT, 1);
+    }
+    /* 4. reference */
+    if (powered(k->state)) {
+        reference(c);
+    }
+    /* 5. safety on what was measured, then the controllers */
+    if (k->configured) {
+        for (i = 0; i < CS_FW_CABLES; i++) {
+            const cs_msg_config_cable_t *g = &k->active.cable[i];
+            float amps = (float)in->adc[i] * (g->adc_vref / 1023.0f) / g->r_sense;
+            if (amps > g->i_limit) {
+                fault(c, CS_FAULT_OVERCURRENT, i);
+            }
+        }
+    }
+    if (powered(k->state)) {
+        for (i = 0; i < CS_FW_CABLES && powered(k->state); i++) {
+            const cs_msg_config_cable_t *g = &k->active.cable[i];
+            float cnt = (float)since(in->counts[i], k->home_counts[i]);
+            float l = k->l_home[i] - cnt / g->cpm;
+            if (!(l >= g->l_min && l <= g->l_max)) {
+                fault(c, CS_FAULT_CORD_RANGE, i);
+            } else if (!(fabsf(k->ref[i] - cnt) <= g->ferr_limit)) {
+                fault(c, CS_FAULT_FOLLOWING_ERROR, i);
+            }
+        }
+    }
+    if (powered(k->state)) {
+        for (i = 0; i < CS_FW_CABLES; i++) {
+            const cs_msg_config_cable_t *g = &k->active.cable[i];
+            float e = k->ref[i] - (float)since(in->counts[i], k->home_counts[i]);
+            k->pwm[i] = cs_pi_step(g->kp, g->ki, (float)g->levels, e, k->ff[i], &k->integ[i]);
+        }
+        k->enable = 1;
+    } else {
+        for (i = 0; i < CS_FW_CABLES; i++) {
+            k->pwm[i] = 0;
+            k->integ[i] = 0.0f;
+        }
+        k->enable = 0;
+    }
+    for (i = 0; i < CS_FW_CABLES; i++) {
+        out->pwm[i] = k->pwm[i];
+    }
+    out->enable = k->enable;
+    /* 6. telemetry (never waits: a full ring drops the frame and counts it) */
+    if (k->configured && k->active.rig.decimation > 0u) {
+        if (++c->tlm_div >= k->active.rig.decimation) {
+            c->tlm_div = 0;
+            telemetry(c, in);
+        }
+    }
+    c->ts.tick++;
+}

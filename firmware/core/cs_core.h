@@ -1,0 +1,55 @@
+/* cablescaffold firmware: the portable core's interface to its hardware layer.
+ *
+ * The core (the C files of firmware/core/) holds no AVR header, allocates nothing, owns the
+ * protocol, the configuration, the reference (on-board MOVE and streamed set points), the cord
+ * controllers and the safety state machine. A hardware layer (firmware/avr/ for the
+ * ATmega2560; firmware/host/ for the host build that Python loads) owns the pins, timers,
+ * interrupts and the UART, and calls only the functions below:
+ *
+ *   cs_core_init(core, build_id)         once at boot (state BOOT -> DISARMED, PWM off)
+ *   cs_core_rx(core, bytes, n)           bytes received from the host, from the main loop
+ *   cs_core_tx(core, buf, max)           bytes to send to the host (frames), from the main loop
+ *   cs_core_tick(core, in, out)          one control period, from the control interrupt
+ *   cs_core_poll(core)                   main-loop work between ticks (parses, answers)
+ *
+ * cs_core_tick must run in bounded time and never block; it writes telemetry frames into the
+ * core's transmit ring and, when that ring is full, drops the frame and counts it (reported
+ * in STATUS). The caller of cs_core_tick and cs_core_rx/tx/poll must not run them
+ * concurrently on the same core: the AVR layer calls tick from its timer ISR and the others
+ * with interrupts enabled; the core protects the few shared fields itself (see cs_core.c).
+ *
+ * Units on this interface: encoder counts since boot (int32, positive = cord wound in),
+ * current-sense ADC readings (raw 10-bit counts, converted by the core with the configured
+ * sense resistance and ADC reference), PWM levels (signed: positive winds in; magnitude at
+ * most the configured PWM resolution).
+ */
+#ifndef CS_CORE_H
+#define CS_CORE_H
+
+#include <stddef.h>
+#include <stdint.h>
+
+#define CS_FW_CABLES 4 /* cables the firmware drives (the Mega's interrupt pins allow 4) */
+
+/* What the hardware layer measured at the start of a control period. */
+typedef struct {
+    int32_t counts[CS_FW_CABLES];      /* encoder counts since boot */
+    uint16_t adc[CS_FW_CABLES];        /* current-sense ADC readings, 0..1023 */
+    uint8_t encoder_error[CS_FW_CABLES]; /* impossible quadrature transitions since last tick */
+} cs_inputs_t;
+
+/* What the hardware layer applies until the next control period. */
+typedef struct {
+    int16_t pwm[CS_FW_CABLES]; /* signed PWM level: >0 winds in, <0 pays out, 0 off */
+    uint8_t enable;            /* 0: every bridge off (PWM off), 1: drive pwm[] */
+} cs_outputs_t;
+
+typedef struct cs_core cs_core_t; /* defined in cs_core_impl.h; allocate it statically */
+
+void cs_core_init(cs_core_t *core, uint32_t build_id);
+void cs_core_rx(cs_core_t *core, const uint8_t *bytes, size_t n);
+size_t cs_core_tx(cs_core_t *core, uint8_t *buf, size_t max);
+void cs_core_tick(cs_core_t *core, const cs_inputs_t *in, cs_outputs_t *out);
+void cs_core_poll(cs_core_t *core);
+
+#endif /* CS_CORE_H */

@@ -1,0 +1,38 @@
+/* cablescaffold firmware core: functions shared between the core's files (and exposed to the
+ * host build for unit tests). Not part of the hardware layer's interface (cs_core.h). */
+#ifndef CS_INTERNAL_H
+#define CS_INTERNAL_H
+
+#include "cs_core_impl.h"
+
+/* CRC-16/CCITT-FALSE: poly 0x1021, start with 0xFFFF; "123456789" -> 0x29B1 */
+uint16_t cs_crc16(uint16_t crc, const uint8_t *p, size_t n);
+/* CRC-32 (IEEE, reflected 0xEDB88320): start with 0xFFFFFFFF, xor 0xFFFFFFFF at the end */
+uint32_t cs_crc32_update(uint32_t crc, const uint8_t *p, size_t n);
+
+/* whole frame (start, len, seq, id, payload, crc) into out; returns its length */
+uint8_t cs_frame_build(uint8_t *out, uint8_t id, uint8_t seq, const uint8_t *payload,
+                       uint8_t len);
+/* the byte-at-a-time parser; complete frames go to cs_core_deliver */
+void cs_parser_reset(cs_parser_t *p);
+void cs_parser_feed(cs_core_t *c, uint8_t b);
+void cs_core_deliver(cs_core_t *c, const uint8_t *body); /* body: len seq id payload */
+
+/* configuration: full check of a staged configuration (mask: see staged_mask); returns an
+ * error code (CS_ERR_OK) and the offending field and cable */
+uint8_t cs_config_validate(const cs_config_t *cfg, uint8_t mask, uint8_t *field,
+                           uint8_t *cable);
+uint32_t cs_config_crc(const cs_config_t *cfg);
+/* commit a configuration directly (host build's configure(): the same checks and effect as
+ * CONFIG_COMMIT in DISARMED); returns an error code */
+uint8_t cs_config_apply(cs_core_t *c, const cs_config_t *cfg, uint8_t *field, uint8_t *cable);
+
+/* kinematics, reference and control, single precision */
+void cs_ik(const cs_config_t *cfg, const float pose[3], float l[CS_FW_CABLES]);
+uint8_t cs_plan_move(const cs_config_t *cfg, const float p0[3], const cs_msg_move_t *m,
+                     cs_plan_t *plan, uint8_t *field);
+void cs_plan_eval(const cs_plan_t *plan, float tau, float pose[3]);
+int16_t cs_round_half_even(float u);
+int16_t cs_pi_step(float kp, float ki, float levels, float e, float ff, float *integ);
+
+#endif /* CS_INTERNAL_H */

@@ -1,0 +1,325 @@
+"""The firmware core built for the host (``cablescaffold._fwcore``, cffi), loaded by Python.
+
+The same C99 files that run on the ATmega2560 (firmware/core/) are compiled by ``pip
+install`` into an extension; :class:`FirmwareCore` owns one ``cs_core_t`` (allocated by
+Python) and calls the five functions of firmware/core/cs_core.h, so a test or a
+software-in-the-loop run drives exactly the firmware's protocol, reference, controllers and
+safety state machine. :meth:`FirmwareCore.configure` fills the C configuration struct (the one
+the CONFIG messages decode into) directly.
+
+:func:`config_from_params` turns a rig and the cord controller's parameter pack
+(:class:`~cablescaffold.packs.ControllerParams`, SI) into that configuration, in the
+firmware's units (PWM levels per count); :data:`PARAMS_MAP` says where each field of the
+pack goes.
+"""
+
+from __future__ import annotations
+
+import importlib
+from collections.abc import Sequence
+
+import numpy as np
+
+from . import protocol as P
+
+__all__ = ["FirmwareCore", "FirmwareError", "config_from_params", "PARAMS_MAP", "available"]
+
+try:  # the extension (C only, no imports of its own) is built by pip install (setup.py)
+    _ext = importlib.import_module(f"{__package__}._fwcore")
+except ImportError as exc:  # pragma: no cover - exercised only on a broken install
+    ffi = lib = None
+    _IMPORT_ERROR: ImportError | None = exc
+else:
+    ffi, lib = _ext.ffi, _ext.lib
+    _IMPORT_ERROR = None
+
+#: where each C-mirrored field of ControllerParams goes in the firmware
+PARAMS_MAP = {
+    "l_init": "HOME: the core's own float32 IK at the homing pose",
+    "cpm": "CONFIG_CABLE.cpm",
+    "cpr": "not sent: only the tension mode's speed estimate uses it (not in this firmware)",
+    "kp": "CONFIG_CABLE.kp = kp * levels / (cpm * vmax) (levels per count)",
+    "ki": "CONFIG_CABLE.ki = ki * levels / (cpm * vmax * rate) (levels per count per tick)",
+    "kpi": "CONFIG_CABLE.kpi (tension mode, reserved)",
+    "kii": "CONFIG_CABLE.kii (tension mode, reserved)",
+    "kdi": "not sent: active damping is off (control.controller.ACTIVE_DAMPING = 0)",
+    "dt": "CONFIG_RIG.rate_hz = 1 / dt",
+    "vmax": "CONFIG_CABLE.vmax",
+    "levels": "CONFIG_CABLE.levels",
+    "R": "not sent: tension-mode feed-forward (not in this firmware)",
+    "Ke_out": "not sent: tension-mode feed-forward (not in this firmware)",
+}
+
+
+def available() -> bool:
+    """True when the compiled core can be loaded."""
+    return lib is not None
+
+
+class FirmwareError(RuntimeError):
+    """The core refused a request (carries the error code and the field)."""
+
+    def __init__(self, message: str, code: int, field: str | None = None,
+                 cable: int | None = None):
+        super().__init__(message)
+        self.code, self.field, self.cable = code, field, cable
+
+
+_ERR_NAMES = {v: k for k, v in P.ERRORS.items()}
+_STATE_NAMES = {v: k for k, v in P.STATES.items()}
+
+
+def _require():
+    if lib is None:
+        raise ImportError(
+            "cablescaffold._fwcore is not built: the host build of the firmware core is "
+            "compiled by `pip install -e .` (setup.py, cffi_modules; needs a C compiler and "
+            f"cffi). Original error: {_IMPORT_ERROR}")
+
+
+def config_from_params(rig, params, *, heartbeat_ms: int = 300, decimation: int = 0,
+                       stop_decel: float = 0.05, jump_limit: int = 2000,
+                       v_limit: float = 0.5, a_limit: float = 1.0, omega_limit: float = 2.0,
+                       alpha_limit: float = 10.0, l_range: tuple[float, float] = (0.01, 1.5),
+                       ferr_limit: float = 5000.0, r_sense: float = 0.5,
+                       adc_vref: float = 5.0) -> dict:
+    """The firmware configuration of a rig and its controller constants.
+
+    Parameters
+    ----------
+    rig : Rig
+    params : ControllerParams
+        The cord controller's pack (``CordController(...).params``), SI gains.
+    heartbeat_ms, decimation, stop_decel, jump_limit, v_limit, a_limit, omega_limit,
+    alpha_limit : see the CONFIG_RIG fields (protocol.MESSAGES)
+    l_range : (float, float), m
+        Allowed cord lengths.
+    ferr_limit : float, counts
+    r_sense, adc_vref : float
+        Current sense: ohm, V. The current limit is the rig's driver limit.
+
+    Returns
+    -------
+    dict
+        ``{"rig": CONFIG_RIG fields, "cables": [CONFIG_CABLE fields, ...]}``.
+    """
+    n = rig.n
+    if n != P.CABLES:
+        raise ValueError(f"the firmware drives {P.CABLES} cables, the rig has {n}")
+    rate = 1.0 / float(params.dt)
+    cfg_rig = dict(rate_hz=rate, heartbeat_ms=heartbeat_ms, decimation=decimation,
+                   stop_decel=stop_decel, jump_limit=jump_limit, cables=n, v_limit=v_limit,
+                   a_limit=a_limit, omega_limit=omega_limit, alpha_limit=alpha_limit)
+    cables = []
+    ilim = np.broadcast_to(np.asarray(rig.current_limit, float), (n,))
+    for i in range(n):
+        per_count = params.levels[i] / (params.cpm[i] * params.vmax[i])  # levels per V*count/m
+        cables.append(dict(
+            index=i, anchor=rig.anchors[i], attach=rig.attachments[i], cpm=params.cpm[i],
+            kp=params.kp[i] * per_count, ki=params.ki[i] * per_count / rate,
+            levels=int(round(params.levels[i])), vmax=params.vmax[i], l_min=l_range[0],
+            l_max=l_range[1], ferr_limit=ferr_limit, i_limit=float(ilim[i]),
+            r_sense=r_sense, adc_vref=adc_vref, kpi=params.kpi[i], kii=params.kii[i]))
+    return {"rig": cfg_rig, "cables": cables}
+
+
+def _set_struct(cdata, msg: P.Message, fields: dict) -> None:
+    for f in msg.fields:
+        v = fields[f.name]
+        if f.count == 1:
+            setattr(cdata, f.name, float(v) if f.type == "f32" else int(v))
+        else:
+            arr = getattr(cdata, f.name)
+            vals = np.ravel(v)
+            for j in range(f.count):
+                arr[j] = float(vals[j]) if f.type == "f32" else int(vals[j])
+
+
+class FirmwareCore:
+    """One instance of the firmware core, in this process.
+
+    Parameters
+    ----------
+    build_id : int
+        Reported by IDENTIFY.
+
+    Examples
+    --------
+    >>> core = FirmwareCore()                      # doctest: +SKIP
+    >>> core.rx(protocol.encode_frame("IDENTIFY", 0))  # doctest: +SKIP
+    >>> core.poll(); core.tx()                     # doctest: +SKIP
+    """
+
+    def __init__(self, build_id: int = 0):
+        _require()
+        self.ffi, self.lib = ffi, lib
+        self._core = ffi.new("cs_core_t *")
+        self._in = ffi.new("cs_inputs_t *")
+        self._out = ffi.new("cs_outputs_t *")
+        self._txbuf = ffi.new("uint8_t[]", 4096)
+        lib.cs_core_init(self._core, build_id & 0xFFFFFFFF)
+
+    # ---- the interface of cs_core.h --------------------------------------------------
+
+    def rx(self, data: bytes) -> None:
+        """Bytes from the host (cs_core_rx)."""
+        data = bytes(data)
+        if data:
+            lib.cs_core_rx(self._core, data, len(data))
+
+    def tx(self, max_bytes: int | None = None) -> bytes:
+        """Every byte the core has to send (or at most ``max_bytes``) (cs_core_tx)."""
+        out = bytearray()
+        while max_bytes is None or len(out) < max_bytes:
+            room = 4096 if max_bytes is None else min(4096, max_bytes - len(out))
+            n = lib.cs_core_tx(self._core, self._txbuf, room)
+            if n == 0:
+                break
+            out += ffi.buffer(self._txbuf, n)
+        return bytes(out)
+
+    def poll(self) -> None:
+        """Main-loop work (cs_core_poll)."""
+        lib.cs_core_poll(self._core)
+
+    def tick(self, counts, adc=None, encoder_error=None) -> tuple[np.ndarray, int]:
+        """One control period (cs_core_tick).
+
+        Parameters
+        ----------
+        counts : array_like of int, shape (4,)
+            Encoder counts since boot.
+        adc : array_like of int, shape (4,), optional
+            Raw 10-bit current-sense readings (default 0).
+        encoder_error : array_like of int, shape (4,), optional
+            Impossible transitions since the last tick (default 0).
+
+        Returns
+        -------
+        pwm : ndarray of int16, shape (4,)
+        enable : int
+        """
+        c = np.asarray(counts)
+        for i in range(P.CABLES):
+            self._in.counts[i] = int(c[i])
+            self._in.adc[i] = 0 if adc is None else int(adc[i])
+            self._in.encoder_error[i] = 0 if encoder_error is None else int(encoder_error[i])
+        lib.cs_core_tick(self._core, self._in, self._out)
+        pwm = np.array([self._out.pwm[i] for i in range(P.CABLES)], dtype=np.int16)
+        return pwm, int(self._out.enable)
+
+    # ---- conveniences ----------------------------------------------------------------
+
+    def request(self, msg_name: str, seq: int, check: bool = True, **fields) -> list:
+        """Send one frame, run poll, one tick (with the last inputs), poll, and return the
+        frames the core sent (a request that the tick executes is answered after it)."""
+        self.rx(P.encode_frame(msg_name, seq, check=check, **fields))
+        self.poll()
+        lib.cs_core_tick(self._core, self._in, self._out)
+        self.poll()
+        return P.FrameParser().feed(self.tx())
+
+    def configure(self, config: dict) -> int:
+        """Activate a configuration directly (the same checks and effect as CONFIG_RIG,
+        CONFIG_CABLE x 4 and CONFIG_COMMIT in DISARMED); returns its CRC-32.
+
+        Parameters
+        ----------
+        config : dict
+            ``{"rig": CONFIG_RIG fields, "cables": [CONFIG_CABLE fields] * 4}``
+            (:func:`config_from_params`).
+
+        Raises
+        ------
+        FirmwareError
+            Refused, naming the field and cable.
+        """
+        cfg = ffi.new("cs_config_t *")
+        _set_struct(cfg.rig, P.BY_NAME["CONFIG_RIG"], config["rig"])
+        cables = sorted(config["cables"], key=lambda c: int(c["index"]))
+        if len(cables) != P.CABLES:
+            raise ValueError(f"config: {P.CABLES} cables expected, got {len(cables)}")
+        for i, c in enumerate(cables):
+            _set_struct(cfg.cable[i], P.BY_NAME["CONFIG_CABLE"], c)
+        field = ffi.new("uint8_t *")
+        cable = ffi.new("uint8_t *")
+        code = lib.cs_config_apply(self._core, cfg, field, cable)
+        if code != 0:
+            msg = P.BY_NAME["CONFIG_RIG" if cable[0] == 255 else "CONFIG_CABLE"]
+            fname = msg.fields[field[0]].name if field[0] < len(msg.fields) else None
+            raise FirmwareError(
+                f"configuration refused: {_ERR_NAMES.get(code, code)}"
+                + (f", field {msg.name}.{fname}" if fname else "")
+                + (f", cable {cable[0]}" if cable[0] != 255 else ""),
+                code, fname, None if cable[0] == 255 else int(cable[0]))
+        return int(self._core.ctl.active_crc)
+
+    @property
+    def core(self):
+        """The cs_core_t (cffi cdata): direct access to the declared fields."""
+        return self._core
+
+    @property
+    def state(self) -> str:
+        return _STATE_NAMES[int(self._core.ctl.state)]
+
+    @property
+    def tick_count(self) -> int:
+        """Ticks run so far (the index of the next tick)."""
+        return int(self._core.ts.tick)
+
+    @property
+    def ref_counts(self) -> np.ndarray:
+        """This tick's reference, counts from home (float32), shape (4,)."""
+        return np.array([self._core.ctl.ref[i] for i in range(P.CABLES)], dtype=np.float32)
+
+    @property
+    def integ(self) -> np.ndarray:
+        return np.array([self._core.ctl.integ[i] for i in range(P.CABLES)], dtype=np.float32)
+
+    @property
+    def l_home(self) -> np.ndarray:
+        return np.array([self._core.ctl.l_home[i] for i in range(P.CABLES)], dtype=np.float32)
+
+    @property
+    def pose(self) -> np.ndarray:
+        return np.array([self._core.ctl.pose[i] for i in range(3)], dtype=np.float32)
+
+    def counters(self) -> dict[str, int]:
+        """Every error and drop counter (main loop and tick)."""
+        ms, ts = self._core.ms, self._core.ts
+        out = {k: int(getattr(ms, k)) for k in (
+            "rx_frames", "rx_bad_crc", "rx_bad_len", "rx_garbage", "rx_unknown",
+            "rx_bad_size", "rx_seq_gap", "rx_dropped", "tx_dropped", "refused")}
+        out |= {k: int(getattr(ts, k)) for k in (
+            "tlm_dropped", "underruns", "heartbeat_losses", "encoder_events")}
+        return out
+
+    # ---- internal functions, for unit tests ------------------------------------------
+
+    @staticmethod
+    def pi_step(kp: float, ki: float, levels: float, e: float, ff: float,
+                integ: float) -> tuple[int, float]:
+        """One C PI step: (level, new integral)."""
+        _require()
+        p = ffi.new("float *", integ)
+        u = lib.cs_pi_step(kp, ki, levels, e, ff, p)
+        return int(u), float(p[0])
+
+    @staticmethod
+    def crc16(data: bytes) -> int:
+        _require()
+        return int(lib.cs_crc16(0xFFFF, data, len(data)))
+
+    @staticmethod
+    def ik(config: dict, pose: Sequence[float]) -> np.ndarray:
+        """The core's float32 inverse kinematics of a pose."""
+        _require()
+        cfg = ffi.new("cs_config_t *")
+        _set_struct(cfg.rig, P.BY_NAME["CONFIG_RIG"], config["rig"])
+        for i, c in enumerate(sorted(config["cables"], key=lambda c: int(c["index"]))):
+            _set_struct(cfg.cable[i], P.BY_NAME["CONFIG_CABLE"], c)
+        p = ffi.new("float[3]", [float(x) for x in pose])
+        lv = ffi.new("float[4]")
+        lib.cs_ik(cfg, p, lv)
+        return np.array(list(lv), dtype=np.float32)

@@ -1,0 +1,752 @@
+"""The host <-> firmware protocol, defined once: frame format, CRCs, the message table, the
+Python codec and the generator of the firmware's C header.
+
+Frame (every field little-endian)::
+
+    0xA5 | len (u8, payload bytes) | seq (u8) | msg id (u8) | payload | crc16 (u16)
+
+The CRC is CRC-16/CCITT-FALSE (polynomial 0x1021, initial value 0xFFFF, no reflection, no
+final xor) over ``len, seq, id, payload``. A payload holds at most :data:`MAX_PAYLOAD` bytes.
+Payload fields are packed in table order, field by field (never a C struct copied whole, so
+padding never matters): ``u8 u16 i16 u32 i32 f32`` (IEEE single).
+
+Sequence numbers: the host numbers its frames 0, 1, 2, ... (mod 256); the firmware counts a gap
+when a frame's number is not the previous one plus one. A reply (ACK, ERROR, IDENTIFY_REPLY,
+STATUS_REPLY) carries the sequence number of the request it answers. TELEMETRY frames carry
+their own counter, which advances also for a frame the firmware had to drop (transmit ring
+full), so the host sees every loss as a gap (and the firmware counts it, STATUS).
+
+Every frame the firmware receives with a good CRC is answered: by its reply or ACK, or by an
+ERROR frame naming the request's id, an error code (:data:`ERRORS`), the index of the offending
+field in the table's order (255: none) and the cable (255: none).
+
+The message table :data:`MESSAGES` is the only definition: ``python -m cablescaffold.protocol
+--c-header > firmware/core/cs_protocol_gen.h`` writes the C side (ids, sizes, structs, field by
+field encoders and decoders, and the range checks of every host -> firmware field), and a test
+checks that the checked-in header equals the generator's output.
+
+Nothing here imports numba (bottom layer: numpy and the standard library only).
+"""
+
+from __future__ import annotations
+
+import argparse
+import struct
+import sys
+import zlib
+from collections.abc import Iterable
+from typing import Any, NamedTuple
+
+import numpy as np
+
+__all__ = [
+    "PROTOCOL_VERSION",
+    "FIRMWARE_VERSION",
+    "START",
+    "MAX_PAYLOAD",
+    "OVERHEAD",
+    "CABLES",
+    "STREAM_K",
+    "QUEUE_POINTS",
+    "STATES",
+    "ERRORS",
+    "FAULTS",
+    "STOP_CAUSES",
+    "MESSAGES",
+    "BY_NAME",
+    "BY_ID",
+    "FieldSpec",
+    "Message",
+    "Frame",
+    "FrameParser",
+    "crc16",
+    "crc32",
+    "encode_frame",
+    "encode_payload",
+    "decode_payload",
+    "config_crc",
+    "c_header",
+]
+
+PROTOCOL_VERSION = 1
+#: firmware version (major << 8 | minor) that this table describes
+FIRMWARE_VERSION = 0x0100
+START = 0xA5
+#: largest payload, bytes (the AVR's receive buffer holds one frame of 6 + 120 bytes)
+MAX_PAYLOAD = 120
+#: bytes of a frame besides its payload: start, len, seq, id, crc16
+OVERHEAD = 6
+#: cables the firmware drives
+CABLES = 4
+#: set points per STREAM_POINTS frame (3 x (4 lengths + 4 feed-forwards) floats fit 120 bytes)
+STREAM_K = 3
+#: capacity of the firmware's set-point queue (160 ms at 200 Hz)
+QUEUE_POINTS = 32
+
+# ---- enumerations (one definition each; the C header gets them as #defines) ---------------
+
+STATES = {"BOOT": 0, "DISARMED": 1, "ARMED": 2, "MOVING": 3, "STOPPING": 4, "FAULT": 5}
+
+ERRORS = {
+    "OK": 0,
+    "UNKNOWN_MSG": 1,       # id not in the table (or not a host -> firmware message)
+    "BAD_SIZE": 2,          # payload size differs from the table's
+    "BAD_VALUE": 3,         # a field out of range or not finite: field = its index
+    "BAD_STATE": 4,         # not allowed in the present state
+    "NOT_CONFIGURED": 5,    # needs a committed configuration
+    "NOT_HOMED": 6,         # needs a HOME
+    "QUEUE_FULL": 7,        # stream points do not fit the queue: nothing queued, retry
+    "LATE": 8,              # stream start tick already past
+    "NOT_CONTIGUOUS": 9,    # stream start tick is not the tick after the queue's last point
+    "NOT_SUPPORTED": 10,    # e.g. the tension mode (not in this firmware version)
+    "CONFIG_INCOMPLETE": 11,  # COMMIT before CONFIG_RIG and every CONFIG_CABLE
+    "CRC_MISMATCH": 12,     # ARM with a configuration CRC other than the active one
+    "POSE_UNKNOWN": 13,     # MOVE after a streamed motion: HOME again
+    "FOLLOWING": 14,        # ARM refused: a cord is farther than its limit from the reference
+    "RANGE": 15,            # a reference cord length outside [l_min, l_max]: field, cable
+    "JUMP": 16,             # a set point jumps more than the count-jump limit: cable
+}
+
+FAULTS = {
+    "NONE": 0,
+    "ESTOP": 1,
+    "FOLLOWING_ERROR": 2,
+    "OVERCURRENT": 3,
+    "CORD_RANGE": 4,
+    "ENCODER": 5,           # impossible quadrature transition (encoder_error from the layer)
+    "COUNT_JUMP": 6,        # |delta counts| in one tick above the limit
+    "CONFIG_CRC": 7,        # the active configuration no longer matches its CRC
+}
+
+STOP_CAUSES = {"NONE": 0, "STOP_CMD": 1, "HEARTBEAT": 2, "UNDERRUN": 3}
+
+STREAM_FLAG_END = 1  # STREAM_POINTS.flags: the last point of this frame ends the stream
+
+# ---- the table ----------------------------------------------------------------------------
+
+_TYPES = {  # name: (struct code, size, C type)
+    "u8": ("B", 1, "uint8_t"),
+    "u16": ("H", 2, "uint16_t"),
+    "i16": ("h", 2, "int16_t"),
+    "u32": ("I", 4, "uint32_t"),
+    "i32": ("i", 4, "int32_t"),
+    "f32": ("f", 4, "float"),
+}
+
+
+class FieldSpec(NamedTuple):
+    """One payload field: ``count`` values of ``type``; host -> firmware fields are checked
+    against ``[lo, hi]`` (elementwise, floats must be finite) on both sides."""
+
+    name: str
+    type: str
+    count: int = 1
+    lo: float | None = None
+    hi: float | None = None
+    unit: str = "1"
+    doc: str = ""
+
+    @property
+    def size(self) -> int:
+        return _TYPES[self.type][1] * self.count
+
+
+class Message(NamedTuple):
+    """One message: id, name, direction (``"h2m"`` host to firmware, ``"m2h"``), fields."""
+
+    id: int
+    name: str
+    direction: str
+    fields: tuple[FieldSpec, ...]
+    doc: str
+
+    @property
+    def size(self) -> int:
+        return sum(f.size for f in self.fields)
+
+    @property
+    def fmt(self) -> str:
+        return "<" + "".join(f"{f.count}{_TYPES[f.type][0]}" for f in self.fields)
+
+    @property
+    def c_name(self) -> str:
+        return self.name.lower()
+
+
+def F(name, type_, count=1, lo=None, hi=None, unit="1", doc=""):  # noqa: N802
+    return FieldSpec(name, type_, count, lo, hi, unit, doc)
+
+
+_N = CABLES
+_K = STREAM_K
+
+MESSAGES: tuple[Message, ...] = (
+    # host -> firmware
+    Message(0x01, "IDENTIFY", "h2m", (), "Who are you: answered by IDENTIFY_REPLY."),
+    Message(0x02, "STATUS", "h2m", (), "State and counters: answered by STATUS_REPLY."),
+    Message(0x03, "HEARTBEAT", "h2m", (),
+            "Keeps the host watchdog fed (so does every frame with a good CRC); ACK."),
+    Message(0x10, "CONFIG_RIG", "h2m", (
+        F("rate_hz", "f32", 1, 10.0, 2000.0, "Hz", "control rate (the layer's tick rate)"),
+        F("heartbeat_ms", "u16", 1, 20, 60000, "ms", "host silence that starts a stop"),
+        F("decimation", "u16", 1, 0, 10000, "1", "ticks per TELEMETRY frame, 0: none"),
+        F("stop_decel", "f32", 1, 1e-4, 100.0, "m/s^2",
+          "category-1 stop: deceleration of the fastest cord"),
+        F("jump_limit", "u16", 1, 1, 30000, "1", "largest |delta counts| per tick"),
+        F("cables", "u8", 1, _N, _N, "1", "cables driven (this firmware: 4)"),
+        F("v_limit", "f32", 1, 1e-6, 10.0, "m/s", "largest MOVE v_max"),
+        F("a_limit", "f32", 1, 1e-6, 100.0, "m/s^2", "largest MOVE a_max"),
+        F("omega_limit", "f32", 1, 1e-6, 100.0, "rad/s", "largest MOVE omega_max"),
+        F("alpha_limit", "f32", 1, 1e-6, 1000.0, "rad/s^2", "largest MOVE alpha_max"),
+    ), "Rig-wide configuration (staged; active after CONFIG_COMMIT). ACK."),
+    Message(0x11, "CONFIG_CABLE", "h2m", (
+        F("index", "u8", 1, 0, _N - 1, "1", "cable index (paper cord number - 1)"),
+        F("anchor", "f32", 2, -100.0, 100.0, "m", "frame anchor (x, y)"),
+        F("attach", "f32", 2, -10.0, 10.0, "m", "platform attachment (x, y), platform frame"),
+        F("cpm", "f32", 1, 1.0, 1e7, "1/m", "encoder counts per metre of cord"),
+        F("kp", "f32", 1, 0.0, 1000.0, "levels/count", "proportional gain"),
+        F("ki", "f32", 1, 0.0, 1000.0, "levels/(count*sample)", "integral gain (sum)"),
+        F("levels", "u16", 1, 1, 32767, "1", "PWM levels of full duty (resolution)"),
+        F("vmax", "f32", 1, 0.1, 1000.0, "V", "bridge voltage at full duty (feed-forward)"),
+        F("l_min", "f32", 1, 0.0, 100.0, "m", "shortest allowed cord length"),
+        F("l_max", "f32", 1, 1e-3, 100.0, "m", "longest allowed cord length"),
+        F("ferr_limit", "f32", 1, 1.0, 1e7, "counts", "following-error limit"),
+        F("i_limit", "f32", 1, 0.01, 100.0, "A", "over-current limit"),
+        F("r_sense", "f32", 1, 1e-4, 100.0, "ohm", "current-sense resistance"),
+        F("adc_vref", "f32", 1, 0.5, 10.0, "V", "ADC reference (full scale 1023)"),
+        F("kpi", "f32", 1, 0.0, 1e4, "V/A", "current-loop gain (tension mode, reserved)"),
+        F("kii", "f32", 1, 0.0, 1e6, "V/(A*s)", "current-loop integral gain (reserved)"),
+    ), "One cable's configuration (staged). ACK."),
+    Message(0x12, "CONFIG_COMMIT", "h2m", (),
+            "Validate the staged configuration and activate it (DISARMED only); ACK with its "
+            "CRC-32 in value, or ERROR naming the field and cable."),
+    Message(0x20, "HOME", "h2m", (
+        F("x", "f32", 1, -100.0, 100.0, "m"),
+        F("y", "f32", 1, -100.0, 100.0, "m"),
+        F("theta", "f32", 1, -3.2, 3.2, "rad"),
+    ), "The platform is at this pose now: the present counts become its IK cord lengths "
+       "(DISARMED only). ACK."),
+    Message(0x21, "ARM", "h2m", (
+        F("config_crc", "u32", 1, None, None, "1", "CRC-32 of the configuration expected"),
+    ), "DISARMED -> ARMED, holding the reference (needs a committed config and a HOME). ACK."),
+    Message(0x22, "DISARM", "h2m", (), "ARMED -> DISARMED (PWM off). ACK."),
+    Message(0x23, "MOVE", "h2m", (
+        F("x", "f32", 1, -100.0, 100.0, "m", "goal"),
+        F("y", "f32", 1, -100.0, 100.0, "m", "goal"),
+        F("theta", "f32", 1, -3.2, 3.2, "rad", "goal"),
+        F("v_max", "f32", 1, 1e-6, 10.0, "m/s"),
+        F("a_max", "f32", 1, 1e-6, 100.0, "m/s^2"),
+        F("omega_max", "f32", 1, 0.0, 100.0, "rad/s", "0: none"),
+        F("alpha_max", "f32", 1, 0.0, 1000.0, "rad/s^2", "0: none"),
+    ), "On-board trapezoid from the reference pose to the goal (ARMED only). ACK."),
+    Message(0x24, "STREAM_POINTS", "h2m", (
+        F("start_tick", "u32", 1, None, None, "tick", "tick of the first point"),
+        F("count", "u8", 1, 1, _K, "1", "points used in this frame"),
+        F("flags", "u8", 1, 0, 1, "1", "bit 0: the last point ends the stream"),
+        F("ref", "f32", _K * _N, -1e7, 1e7, "counts",
+          "set points: point j cable i at j*4+i, counts from home ((l_home - l) * cpm)"),
+        F("ff", "f32", _K * _N, -32767.0, 32767.0, "levels", "feed-forward per point"),
+        F("mode", "u8", _K, 0, 0, "1", "bit i: cable i tension-held (not supported: 0)"),
+    ), "Timed cord set points, one per tick from start_tick (ARMED or streaming). ACK."),
+    Message(0x25, "STOP", "h2m", (), "Category-1 stop (controlled ramp). ACK."),
+    Message(0x26, "ESTOP", "h2m", (), "Category-0 stop: PWM off, FAULT (any state). ACK."),
+    Message(0x27, "CLEAR", "h2m", (), "FAULT -> DISARMED. ACK."),
+    # firmware -> host
+    Message(0x80, "ACK", "m2h", (
+        F("msg_id", "u8", 1, None, None, "1", "id of the request"),
+        F("state", "u8", 1, None, None, "1", "state after it"),
+        F("value", "u32", 1, None, None, "1", "CONFIG_COMMIT: the configuration's CRC-32"),
+    ), "Request done."),
+    Message(0x81, "IDENTIFY_REPLY", "m2h", (
+        F("protocol_version", "u16"),
+        F("fw_version", "u16", doc="major << 8 | minor"),
+        F("build_id", "u32"),
+        F("config_crc", "u32", doc="CRC-32 of the active configuration, 0 when none"),
+        F("cables", "u8"),
+        F("state", "u8"),
+        F("max_payload", "u8"),
+        F("stream_k", "u8"),
+        F("queue_points", "u8"),
+    ), "Answer to IDENTIFY."),
+    Message(0x82, "STATUS_REPLY", "m2h", (
+        F("state", "u8"),
+        F("fault", "u8", doc="first cause of the latched fault"),
+        F("fault_cable", "u8", doc="its cable, 255: none"),
+        F("stop_cause", "u8", doc="cause of the last category-1 stop"),
+        F("latched", "u16", doc="bit (code - 1) for every fault cause seen since CLEAR"),
+        F("flags", "u8", doc="bit 0 configured, 1 homed, 2 pose known, 3 staged complete"),
+        F("queue", "u8", doc="stream points queued"),
+        F("tick", "u32"),
+        F("rx_frames", "u32", doc="frames with a good CRC"),
+        F("rx_bad_crc", "u32"),
+        F("rx_bad_len", "u32"),
+        F("rx_garbage", "u32", doc="bytes skipped while looking for a start"),
+        F("rx_unknown", "u32"),
+        F("rx_bad_size", "u32"),
+        F("rx_seq_gap", "u32"),
+        F("rx_dropped", "u32", doc="good frames dropped: receive queue full"),
+        F("tx_dropped", "u32", doc="replies dropped: transmit ring full"),
+        F("tlm_dropped", "u32", doc="telemetry frames dropped"),
+        F("refused", "u32", doc="ERROR replies"),
+        F("underruns", "u32"),
+        F("heartbeat_losses", "u32"),
+        F("encoder_events", "u32", doc="encoder errors and count jumps (any state)"),
+    ), "Answer to STATUS."),
+    Message(0x83, "ERROR", "m2h", (
+        F("msg_id", "u8", doc="id of the request"),
+        F("code", "u8", doc="ERRORS"),
+        F("field", "u8", doc="index of the offending field in table order, 255: none"),
+        F("cable", "u8", doc="255: none"),
+        F("state", "u8"),
+    ), "Request refused."),
+    Message(0x84, "TELEMETRY", "m2h", (
+        F("tick", "u32"),
+        F("state", "u8"),
+        F("fault", "u8"),
+        F("queue", "u8"),
+        F("counts", "i32", _N, unit="counts", doc="counts since home"),
+        F("ref", "f32", _N, unit="counts", doc="reference counts since home"),
+        F("pwm", "i16", _N, unit="levels"),
+        F("adc", "u16", _N, unit="1"),
+    ), "Every `decimation` ticks; frame seq is its own counter."),
+)
+
+BY_NAME: dict[str, Message] = {m.name: m for m in MESSAGES}
+BY_ID: dict[int, Message] = {m.id: m for m in MESSAGES}
+
+
+def _check_table() -> None:
+    ids = [m.id for m in MESSAGES]
+    assert len(set(ids)) == len(ids), "duplicate message id"
+    for m in MESSAGES:
+        assert 0 <= m.id < 256 and (m.id >= 0x80) == (m.direction == "m2h"), m.name
+        assert m.size <= MAX_PAYLOAD, f"{m.name}: {m.size} bytes"
+        assert len(m.fields) < 255, m.name
+
+
+_check_table()
+
+
+# ---- CRCs --------------------------------------------------------------------------------
+
+
+def crc16(data: bytes, crc: int = 0xFFFF) -> int:
+    """CRC-16/CCITT-FALSE (poly 0x1021, init 0xFFFF): ``crc16(b"123456789") == 0x29B1``."""
+    for b in data:
+        crc ^= b << 8
+        for _ in range(8):
+            crc = ((crc << 1) ^ 0x1021) if crc & 0x8000 else (crc << 1)
+            crc &= 0xFFFF
+    return crc
+
+
+def crc32(data: bytes) -> int:
+    """CRC-32 (IEEE 802.3, as zlib): ``crc32(b"123456789") == 0xCBF43926``."""
+    return zlib.crc32(data) & 0xFFFFFFFF
+
+
+# ---- codec --------------------------------------------------------------------------------
+
+
+def _values(msg: Message, fields: dict) -> list:
+    names = [f.name for f in msg.fields]
+    if set(fields) != set(names):
+        missing = [n for n in names if n not in fields]
+        unknown = [n for n in fields if n not in names]
+        raise ValueError(f"{msg.name}: missing fields {missing}, unknown fields {unknown}")
+    out = []
+    for f in msg.fields:
+        v = fields[f.name]
+        a = np.ravel(np.asarray(v, dtype=float if f.type == "f32" else np.int64))
+        if a.size != f.count:
+            raise ValueError(f"{msg.name}.{f.name}: expected {f.count} values, got {a.size}")
+        out.append(a)
+    return out
+
+
+def check_fields(msg: Message | str, fields: dict) -> None:
+    """Range and finiteness checks of a host -> firmware message, as the firmware does them.
+
+    Raises
+    ------
+    ValueError
+        Naming the first failing field (the firmware would answer ERROR BAD_VALUE with its
+        index).
+    """
+    msg = BY_NAME[msg] if isinstance(msg, str) else msg
+    for f, a in zip(msg.fields, _values(msg, fields), strict=True):
+        if f.type == "f32" and not np.all(np.isfinite(a)):
+            raise ValueError(f"{msg.name}.{f.name}: must be finite")
+        if f.lo is not None and np.any(a < f.lo):
+            raise ValueError(f"{msg.name}.{f.name}: below {f.lo} {f.unit}")
+        if f.hi is not None and np.any(a > f.hi):
+            raise ValueError(f"{msg.name}.{f.name}: above {f.hi} {f.unit}")
+
+
+def encode_payload(msg: Message | str, check: bool = True, **fields) -> bytes:
+    """The payload of ``msg`` from its fields (arrays flattened in C order)."""
+    msg = BY_NAME[msg] if isinstance(msg, str) else msg
+    if check and msg.direction == "h2m":
+        check_fields(msg, fields)
+    flat: list = []
+    for f, a in zip(msg.fields, _values(msg, fields), strict=True):
+        flat.extend(float(x) for x in a) if f.type == "f32" else flat.extend(int(x) for x in a)
+    return struct.pack(msg.fmt, *flat)
+
+
+def frame(msg_id: int, seq: int, payload: bytes) -> bytes:
+    """A whole frame around a raw payload (no table check: for tests of bad frames)."""
+    if len(payload) > 255:
+        raise ValueError("payload longer than 255 bytes")
+    body = bytes([len(payload), seq & 0xFF, msg_id & 0xFF]) + bytes(payload)
+    return bytes([START]) + body + struct.pack("<H", crc16(body))
+
+
+def encode_frame(msg_name: str, seq: int, check: bool = True, **fields) -> bytes:
+    """A frame of message ``msg_name`` with sequence number ``seq`` (mod 256).
+
+    Parameters
+    ----------
+    msg_name : str
+        A name of :data:`MESSAGES`.
+    seq : int
+    check : bool
+        Check the ranges of a host -> firmware message first (False: send it anyway, to test
+        the firmware's own checks).
+    **fields
+        Every field of the message (arrays of ``count`` values).
+    """
+    msg = BY_NAME[msg_name]
+    return frame(msg.id, seq, encode_payload(msg, check=check, **fields))
+
+
+def decode_payload(msg: Message | str, payload: bytes) -> dict[str, Any]:
+    """The fields of a payload: scalars as Python numbers, arrays as numpy arrays."""
+    msg = BY_NAME[msg] if isinstance(msg, str) else msg
+    if len(payload) != msg.size:
+        raise ValueError(f"{msg.name}: payload of {len(payload)} bytes, expected {msg.size}")
+    flat = struct.unpack(msg.fmt, payload)
+    out: dict[str, Any] = {}
+    pos = 0
+    for f in msg.fields:
+        vals = flat[pos:pos + f.count]
+        pos += f.count
+        if f.count == 1:
+            out[f.name] = vals[0]
+        else:
+            out[f.name] = np.array(vals, dtype=np.float32 if f.type == "f32" else np.int64)
+    return out
+
+
+def config_crc(rig: dict, cables: Iterable[dict]) -> int:
+    """CRC-32 of a configuration as the firmware computes it: the CONFIG_RIG payload, then
+    the CONFIG_CABLE payloads in index order (float32 as sent on the wire)."""
+    data = encode_payload("CONFIG_RIG", check=False, **rig)
+    for c in sorted(cables, key=lambda c: int(c["index"])):
+        data += encode_payload("CONFIG_CABLE", check=False, **c)
+    return crc32(data)
+
+
+class Frame(NamedTuple):
+    """A received frame: id, name (``None`` when unknown), sequence number, raw payload,
+    decoded fields (``None`` when unknown or of the wrong size)."""
+
+    msg_id: int
+    name: str | None
+    seq: int
+    payload: bytes
+    fields: dict | None
+
+
+class FrameParser:
+    """Byte-at-a-time frame parser with resynchronisation: the same algorithm as the
+    firmware's (``cs_parser_*`` in firmware/core/cs_proto.c), so both count alike.
+
+    It keeps a window of the bytes since a candidate start marker. The length byte above
+    :data:`MAX_PAYLOAD` or a bad CRC rejects the candidate (counted), and the window is
+    scanned again from the next 0xA5 inside it, so a frame that starts within garbage or
+    within a broken frame is still found. Bytes outside any candidate are counted as garbage.
+
+    Attributes
+    ----------
+    counters : dict of str to int
+        ``frames``, ``bad_crc``, ``bad_len``, ``garbage``, ``unknown``, ``bad_size``,
+        ``seq_gap`` (gaps of the sequence numbers; the first frame sets the base).
+    """
+
+    def __init__(self, max_payload: int = MAX_PAYLOAD):
+        self.max_payload = max_payload
+        self.buf = bytearray()
+        self.counters = dict(frames=0, bad_crc=0, bad_len=0, garbage=0, unknown=0,
+                             bad_size=0, seq_gap=0)
+        self._last_seq: int | None = None
+
+    def feed(self, data: bytes) -> list[Frame]:
+        """Parse ``data``; returns the complete frames found, in order."""
+        out: list[Frame] = []
+        for b in data:
+            if not self.buf:
+                if b == START:
+                    self.buf.append(b)
+                else:
+                    self.counters["garbage"] += 1
+                continue
+            self.buf.append(b)
+            self._scan(out)
+        return out
+
+    def _scan(self, out: list) -> None:
+        buf = self.buf
+        while buf:
+            n = len(buf)
+            if n < 2:
+                return
+            if buf[1] > self.max_payload:
+                self.counters["bad_len"] += 1
+                self._resync(1)
+                continue
+            total = buf[1] + OVERHEAD
+            if n < total:
+                return
+            body = bytes(buf[1:total - 2])
+            if crc16(body) != buf[total - 2] | (buf[total - 1] << 8):
+                self.counters["bad_crc"] += 1
+                self._resync(1)
+                continue
+            out.append(self._deliver(body))
+            self._resync(total)
+
+    def _resync(self, start: int) -> None:
+        """Drop the candidate: keep the window from the next start marker at or after
+        ``start``; the bytes before it count as garbage (besides the rejected marker)."""
+        buf = self.buf
+        j = buf.find(bytes([START]), start)
+        if j < 0:
+            self.counters["garbage"] += len(buf) - start
+            del buf[:]
+        else:
+            self.counters["garbage"] += j - start
+            del buf[:j]
+
+    def _deliver(self, body: bytes) -> Frame:
+        c = self.counters
+        c["frames"] += 1
+        seq, mid, payload = body[1], body[2], body[3:]
+        if self._last_seq is not None and seq != (self._last_seq + 1) & 0xFF:
+            c["seq_gap"] += 1
+        self._last_seq = seq
+        msg = BY_ID.get(mid)
+        if msg is None:
+            c["unknown"] += 1
+            return Frame(mid, None, seq, payload, None)
+        if len(payload) != msg.size:
+            c["bad_size"] += 1
+            return Frame(mid, msg.name, seq, payload, None)
+        return Frame(mid, msg.name, seq, payload, decode_payload(msg, payload))
+
+
+# ---- the C header -------------------------------------------------------------------------
+
+
+def _c_float(x: float) -> str:
+    r = repr(float(np.float32(x)))
+    if "e" not in r and "." not in r:
+        r += ".0"
+    return r + "f"
+
+
+def _c_num(f: FieldSpec, x) -> str:
+    if f.type == "f32":
+        return _c_float(x)
+    v = int(x)
+    return f"{v}u" if f.type.startswith("u") else str(v)
+
+
+_GET = {"u8": "cs_get_u8", "u16": "cs_get_u16", "i16": "cs_get_i16", "u32": "cs_get_u32",
+        "i32": "cs_get_i32", "f32": "cs_get_f32"}
+_PUT = {k: v.replace("get", "put") for k, v in _GET.items()}
+
+_C_HELPERS = """\
+/* little-endian field access, byte by byte (no alignment, no padding, any host) */
+static inline uint8_t cs_get_u8(const uint8_t *p) { return p[0]; }
+static inline uint16_t cs_get_u16(const uint8_t *p)
+{ return (uint16_t)(p[0] | ((uint16_t)p[1] << 8)); }
+static inline int16_t cs_get_i16(const uint8_t *p)
+{ uint16_t u = cs_get_u16(p); int16_t v; memcpy(&v, &u, 2); return v; }
+static inline uint32_t cs_get_u32(const uint8_t *p)
+{ return (uint32_t)p[0] | ((uint32_t)p[1] << 8) | ((uint32_t)p[2] << 16)
+         | ((uint32_t)p[3] << 24); }
+static inline int32_t cs_get_i32(const uint8_t *p)
+{ uint32_t u = cs_get_u32(p); int32_t v; memcpy(&v, &u, 4); return v; }
+static inline float cs_get_f32(const uint8_t *p)
+{ uint32_t u = cs_get_u32(p); float v; memcpy(&v, &u, 4); return v; }
+static inline void cs_put_u8(uint8_t *p, uint8_t v) { p[0] = v; }
+static inline void cs_put_u16(uint8_t *p, uint16_t v)
+{ p[0] = (uint8_t)(v & 0xFFu); p[1] = (uint8_t)(v >> 8); }
+static inline void cs_put_i16(uint8_t *p, int16_t v)
+{ uint16_t u; memcpy(&u, &v, 2); cs_put_u16(p, u); }
+static inline void cs_put_u32(uint8_t *p, uint32_t v)
+{ p[0] = (uint8_t)(v & 0xFFu); p[1] = (uint8_t)((v >> 8) & 0xFFu);
+  p[2] = (uint8_t)((v >> 16) & 0xFFu); p[3] = (uint8_t)(v >> 24); }
+static inline void cs_put_i32(uint8_t *p, int32_t v)
+{ uint32_t u; memcpy(&u, &v, 4); cs_put_u32(p, u); }
+static inline void cs_put_f32(uint8_t *p, float v)
+{ uint32_t u; memcpy(&u, &v, 4); cs_put_u32(p, u); }
+"""
+
+
+def c_struct_decls() -> str:
+    """C declarations of the message structs only (also the cffi cdef of the host build)."""
+    out = []
+    for m in MESSAGES:
+        if not m.fields:
+            continue
+        out.append(f"typedef struct {{ /* {m.name} (0x{m.id:02X}) */")
+        for f in m.fields:
+            dims = f"[{f.count}]" if f.count > 1 else ""
+            out.append(f"    {_TYPES[f.type][2]} {f.name}{dims}; /* {f.unit} {f.doc} */"
+                       .replace("  */", " */").replace(" 1 */", " */"))
+        out.append(f"}} cs_msg_{m.c_name}_t;")
+    return "\n".join(out) + "\n"
+
+
+def _c_codec(m: Message) -> str:
+    lines = []
+    t = f"cs_msg_{m.c_name}_t"
+    # decoder
+    lines.append(f"static inline void cs_decode_{m.c_name}(const uint8_t *p, {t} *m)")
+    lines.append("{")
+    pos = 0
+    for f in m.fields:
+        sz = _TYPES[f.type][1]
+        if f.count == 1:
+            lines.append(f"    m->{f.name} = {_GET[f.type]}(p + {pos});")
+        else:
+            lines.append(f"    {{ uint8_t i; for (i = 0; i < {f.count}u; i++) "
+                         f"m->{f.name}[i] = {_GET[f.type]}(p + {pos} + {sz}u * i); }}")
+        pos += f.size
+    lines.append("}")
+    # encoder
+    lines.append(f"static inline void cs_encode_{m.c_name}(uint8_t *p, const {t} *m)")
+    lines.append("{")
+    pos = 0
+    for f in m.fields:
+        sz = _TYPES[f.type][1]
+        if f.count == 1:
+            lines.append(f"    {_PUT[f.type]}(p + {pos}, m->{f.name});")
+        else:
+            lines.append(f"    {{ uint8_t i; for (i = 0; i < {f.count}u; i++) "
+                         f"{_PUT[f.type]}(p + {pos} + {sz}u * i, m->{f.name}[i]); }}")
+        pos += f.size
+    lines.append("}")
+    if m.direction == "h2m":
+        lines.append("/* index of the first field out of range or not finite, "
+                     "CS_FIELD_NONE if none */")
+        lines.append(f"static inline uint8_t cs_check_{m.c_name}(const {t} *m)")
+        lines.append("{")
+        checks = False
+        for k, f in enumerate(m.fields):
+            conds = []
+            v = "v"
+            if f.type == "f32" or f.lo is not None or f.hi is not None:
+                if f.type == "f32":
+                    lo = _c_float(f.lo if f.lo is not None else -3.0e38)
+                    hi = _c_float(f.hi if f.hi is not None else 3.0e38)
+                    conds.append(f"!({v} >= {lo} && {v} <= {hi})")  # NaN fails both
+                else:
+                    # (an unsigned field has no lower bound of 0 to check)
+                    if f.lo is not None and (int(f.lo) > 0 or f.type[0] == "i"):
+                        conds.append(f"{v} < {_c_num(f, f.lo)}")
+                    if f.hi is not None:
+                        conds.append(f"{v} > {_c_num(f, f.hi)}")
+            if not conds:
+                continue
+            checks = True
+            cond = " || ".join(conds)
+            ctype = _TYPES[f.type][2]
+            if f.count == 1:
+                lines.append(f"    {{ {ctype} v = m->{f.name}; if ({cond}) return {k}u; }}")
+            else:
+                lines.append(f"    {{ uint8_t i; for (i = 0; i < {f.count}u; i++) {{ "
+                             f"{ctype} v = m->{f.name}[i]; if ({cond}) return {k}u; }} }}")
+        if not checks:
+            lines.append("    (void)m;")
+        lines.append("    return CS_FIELD_NONE;")
+        lines.append("}")
+    return "\n".join(lines)
+
+
+def c_header() -> str:
+    """The firmware's protocol header (firmware/core/cs_protocol_gen.h), generated."""
+    out = [
+        "/* Generated by `python -m cablescaffold.protocol --c-header` from the message table",
+        "   of src/cablescaffold/protocol.py: do not edit (tests/test_protocol.py checks it). */",
+        "#ifndef CS_PROTOCOL_GEN_H",
+        "#define CS_PROTOCOL_GEN_H",
+        "#include <stdint.h>",
+        "#include <string.h>",
+        "",
+        f"#define CS_PROTOCOL_VERSION {PROTOCOL_VERSION}u",
+        f"#define CS_FIRMWARE_VERSION 0x{FIRMWARE_VERSION:04X}u",
+        f"#define CS_FRAME_START 0x{START:02X}u",
+        f"#define CS_MAX_PAYLOAD {MAX_PAYLOAD}u",
+        f"#define CS_FRAME_OVERHEAD {OVERHEAD}u",
+        f"#define CS_MAX_FRAME {MAX_PAYLOAD + OVERHEAD}u",
+        f"#define CS_PROTO_CABLES {CABLES}u",
+        f"#define CS_STREAM_K {STREAM_K}u",
+        f"#define CS_QUEUE_POINTS {QUEUE_POINTS}u",
+        f"#define CS_STREAM_FLAG_END {STREAM_FLAG_END}u",
+        "#define CS_FIELD_NONE 255u",
+        "#define CS_CABLE_NONE 255u",
+        "",
+    ]
+    for prefix, table in (("CS_STATE_", STATES), ("CS_ERR_", ERRORS), ("CS_FAULT_", FAULTS),
+                          ("CS_STOP_", STOP_CAUSES)):
+        out += [f"#define {prefix}{k} {v}u" for k, v in table.items()]
+        out.append("")
+    out.append("/* message ids and payload sizes (bytes) */")
+    for m in MESSAGES:
+        out.append(f"#define CS_MSG_{m.name} 0x{m.id:02X}u")
+        out.append(f"#define CS_LEN_{m.name} {m.size}u")
+    out.append("")
+    out.append("/* payload size of a host -> firmware message, -1 if the id is not one */")
+    out.append("static inline int cs_h2m_len(uint8_t id)")
+    out.append("{")
+    out.append("    switch (id) {")
+    for m in MESSAGES:
+        if m.direction == "h2m":
+            out.append(f"    case CS_MSG_{m.name}: return (int)CS_LEN_{m.name};")
+    out.append("    default: return -1;")
+    out.append("    }")
+    out.append("}")
+    out.append("")
+    out.append("/* cffi-cdef begin (the host build declares these structs to Python) */")
+    out.append(c_struct_decls())
+    out.append("/* cffi-cdef end */")
+    out.append(_C_HELPERS)
+    for m in MESSAGES:
+        if m.fields:
+            out.append(_c_codec(m))
+            out.append("")
+    out.append("#endif /* CS_PROTOCOL_GEN_H */")
+    out.append("")
+    return "\n".join(out)
+
+
+def _main(argv=None) -> int:
+    ap = argparse.ArgumentParser(prog="python -m cablescaffold.protocol",
+                                 description=__doc__.splitlines()[0])
+    ap.add_argument("--c-header", action="store_true", help="print the firmware's C header")
+    ap.add_argument("--table", action="store_true", help="print the message table")
+    a = ap.parse_args(argv)
+    if a.c_header:
+        sys.stdout.write(c_header())
+    else:
+        for m in MESSAGES:
+            print(f"0x{m.id:02X} {m.name:<15} {m.direction} {m.size:3d} bytes  {m.doc}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(_main())
+

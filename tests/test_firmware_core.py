@@ -1,0 +1,679 @@
+"""The firmware core, host build (cablescaffold._fwcore via firmware_host.FirmwareCore):
+requests and replies, configuration checks, the safety state machine, the streamed and the
+on-board references, and the PI against the numba controller."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from cablescaffold import protocol as P
+from cablescaffold.control.controller import CordController
+from cablescaffold.control.reference import plan
+from cablescaffold.firmware_host import FirmwareCore, FirmwareError, config_from_params
+from cablescaffold.sim.scenario import load_scenario, scenario_names
+
+S = P.STATES
+E = P.ERRORS
+SC1 = load_scenario("paper-test1")
+RIG = SC1.rig
+START = SC1.trajectory_spec["start"]
+
+
+def _params(sc=SC1):
+    ref = plan(sc.rig, sc.trajectory, sc.rate, controller="pi")
+    return ref, CordController(sc.rig, ref, rate=sc.rate, kp=sc.kp, ki=sc.ki,
+                               gain_units=sc.gain_units)
+
+
+REF1, CTRL1 = _params()
+
+
+def config(**kw):
+    return config_from_params(RIG, CTRL1.params, **kw)
+
+
+class Rig:
+    """A core with its own sequence numbers and the last inputs."""
+
+    def __init__(self, **cfg):
+        self.core = FirmwareCore(build_id=0xC0FFEE)
+        self.seq = 0
+        self.counts = np.zeros(4, np.int64)
+        self.adc = np.zeros(4, np.int64)
+        self.tick()
+        if cfg is not None:
+            self.cfg = config(**cfg)
+            self.crc = self.core.configure(self.cfg)
+
+    def tick(self, counts=None, adc=None, encoder_error=None):
+        if counts is not None:
+            self.counts = np.asarray(counts, np.int64)
+        if adc is not None:
+            self.adc = np.asarray(adc, np.int64)
+        return self.core.tick(self.counts, self.adc, encoder_error)
+
+    def send(self, name, check=True, **fields):
+        """Send, poll, tick, poll: the one reply (and any telemetry)."""
+        self.core.rx(P.encode_frame(name, self.seq, check=check, **fields))
+        self.seq += 1
+        self.core.poll()
+        self.tick()
+        self.core.poll()
+        frames = [f for f in P.FrameParser().feed(self.core.tx()) if f.name != "TELEMETRY"]
+        assert len(frames) == 1, frames
+        return frames[0]
+
+    def ok(self, name, **fields):
+        r = self.send(name, **fields)
+        assert r.name == "ACK", (name, r)
+        return r
+
+    def home(self, pose=START):
+        return self.ok("HOME", x=pose[0], y=pose[1], theta=pose[2])
+
+    def arm(self):
+        self.home()
+        return self.ok("ARM", config_crc=self.crc)
+
+    def move(self, goal, v=0.05, a=0.008):
+        return self.send("MOVE", x=goal[0], y=goal[1], theta=goal[2], v_max=v, a_max=a,
+                         omega_max=0.0, alpha_max=0.0)
+
+    def stream(self, start_tick, points, end=False, ff=None):
+        points = np.atleast_2d(points)
+        k = len(points)
+        ref = np.zeros((P.STREAM_K, 4))
+        ref[:k] = points
+        f = np.zeros((P.STREAM_K, 4)) if ff is None else ff
+        return self.send("STREAM_POINTS", start_tick=start_tick, count=k,
+                         flags=P.STREAM_FLAG_END if end else 0, ref=ref.ravel(),
+                         ff=np.ravel(f), mode=[0] * P.STREAM_K)
+
+    @property
+    def state(self):
+        return self.core.state
+
+
+# ---- units ---------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("u,expect", [(0.5, 0), (1.5, 2), (2.5, 2), (-0.5, 0), (-1.5, -2),
+                                      (2.4999, 2), (-2.5001, -3), (254.5, 254), (7.0, 7)],
+                         ids=lambda v: str(v))
+def test_round_half_even(u, expect):
+    assert FirmwareCore().lib.cs_round_half_even(u) == expect == int(np.rint(u))
+
+
+@pytest.mark.parametrize("e,integ,expect_u,expect_integ", [
+    (10.0, 0.0, 9, 10.0),            # 0.9*10 + 0.01*10 = 9.1 -> 9, integrates
+    (400.0, 0.0, 255, 0.0),          # 360+4 > 255 and e > 0: saturated, no integration
+    (-400.0, 0.0, -255, 0.0),
+    (-400.0, 5000.0, -255, 5000.0),  # -360 + 46 < -255 with e < 0: held
+    (-100.0, 40000.0, 255, 39900.0),  # saturated high by the integral, e < 0: unwinds
+    (0.0, 150.0, 2, 150.0),          # 1.5 -> 2 (half to even)
+], ids=["linear", "sat_high", "sat_low", "held", "unwind", "tie"])
+def test_pi_step(e, integ, expect_u, expect_integ):
+    u, i2 = FirmwareCore.pi_step(0.9, 0.01, 255.0, e, 0.0, integ)
+    assert u == expect_u
+    assert i2 == pytest.approx(expect_integ, abs=1e-3)
+
+
+def test_crc16_c_equals_python():
+    rng = np.random.default_rng(0)
+    for n in (0, 1, 9, 120):
+        b = rng.integers(0, 256, n).astype(np.uint8).tobytes()
+        assert FirmwareCore.crc16(b) == P.crc16(b)
+
+
+def test_ik_float32_matches_host():
+    from cablescaffold.model.kinematics import cable_lengths
+    cfg = config()
+    for pose in ([0.1, 0.1, 0.0], [0.5, 0.3, 0.7], [0.3, 0.6, -0.2]):
+        # float32 inputs and arithmetic: a few ulps of 0.6 m (6e-8 m) each, 2e-7 m in all
+        np.testing.assert_allclose(FirmwareCore.ik(cfg, pose), cable_lengths(RIG, pose),
+                                   atol=2e-7)
+
+
+# ---- requests, replies, configuration -------------------------------------------------------
+
+
+def test_identify_and_commit_over_the_wire():
+    r = Rig(**{})
+    r.core = FirmwareCore(build_id=77)
+    rep = r.send("IDENTIFY").fields
+    assert rep["protocol_version"] == P.PROTOCOL_VERSION
+    assert rep["fw_version"] == P.FIRMWARE_VERSION and rep["build_id"] == 77
+    assert rep["config_crc"] == 0 and rep["state"] == S["DISARMED"] and rep["cables"] == 4
+    cfg = config()
+    err = r.send("CONFIG_COMMIT")
+    assert err.name == "ERROR" and err.fields["code"] == E["CONFIG_INCOMPLETE"]
+    r.ok("CONFIG_RIG", **cfg["rig"])
+    for c in cfg["cables"]:
+        r.ok("CONFIG_CABLE", **c)
+    ack = r.ok("CONFIG_COMMIT")
+    crc = P.config_crc(cfg["rig"], cfg["cables"])
+    assert ack.fields["value"] == crc
+    assert r.send("IDENTIFY").fields["config_crc"] == crc
+    st = r.send("STATUS").fields
+    assert st["flags"] & 1 and not st["flags"] & 2  # configured, not homed
+
+
+def _cable_with(**changes):
+    c = dict(config()["cables"][1])
+    c.update(changes)
+    return c
+
+
+@pytest.mark.parametrize("name,fields,code,field", [
+    ("UNKNOWN", None, "UNKNOWN_MSG", 255),
+    ("BAD_SIZE", None, "BAD_SIZE", 255),
+    ("CONFIG_CABLE", _cable_with(kp=float("nan")), "BAD_VALUE", 4),
+    ("CONFIG_CABLE", _cable_with(cpm=-1.0), "BAD_VALUE", 3),
+    ("CONFIG_CABLE", _cable_with(index=7), "BAD_VALUE", 0),
+    ("CONFIG_RIG", dict(config()["rig"], rate_hz=float("inf")), "BAD_VALUE", 0),
+    ("CONFIG_RIG", dict(config()["rig"], cables=3), "BAD_VALUE", 5),
+    ("HOME", dict(x=float("nan"), y=0.1, theta=0.0), "BAD_VALUE", 0),
+    ("MOVE", dict(x=0.1, y=0.6, theta=0.0, v_max=0.05, a_max=0.008, omega_max=0.0,
+                  alpha_max=0.0), "NOT_HOMED", 255),
+    ("ARM", dict(config_crc=0), "NOT_HOMED", 255),
+    ("DISARM", {}, None, None),
+], ids=["unknown", "bad_size", "nan", "range", "index", "inf", "cables", "home_nan",
+        "move_unhomed", "arm_unhomed", "disarm_ok"])
+def test_every_request_is_answered(name, fields, code, field):
+    r = Rig()
+    if name == "UNKNOWN":
+        r.core.rx(P.frame(0x7E, 0, b""))
+    elif name == "BAD_SIZE":
+        r.core.rx(P.frame(P.BY_NAME["HOME"].id, 0, b"\x00" * 5))
+    if name in ("UNKNOWN", "BAD_SIZE"):
+        r.core.poll()
+        r.tick()
+        (rep,) = P.FrameParser().feed(r.core.tx())
+    else:
+        rep = r.send(name, check=False, **fields)
+    if code is None:
+        assert rep.name == "ACK"
+        return
+    assert rep.name == "ERROR" and rep.fields["code"] == E[code]
+    assert rep.fields["field"] == field
+    assert r.core.counters()["refused"] == 1
+
+
+@pytest.mark.parametrize("changes,field", [
+    (dict(l_min=1.0, l_max=0.5), "l_max"),
+    (dict(l_max=99.0, cpm=1e6), "l_max"),  # 1e8 counts: not exact in float32
+], ids=["empty_range", "float32_counts"])
+def test_commit_cross_checks(changes, field):
+    r = Rig()
+    cfg = config()
+    cfg["cables"][2] = dict(cfg["cables"][2], **changes)
+    with pytest.raises(FirmwareError) as ex:
+        r.core.configure(cfg)
+    assert ex.value.field == field and ex.value.cable == 2
+
+
+# ---- safety state machine -----------------------------------------------------------------
+
+
+def test_arm_needs_home_and_the_right_crc():
+    r = Rig()
+    assert r.send("ARM", config_crc=r.crc).fields["code"] == E["NOT_HOMED"]
+    r.home()
+    assert r.send("ARM", config_crc=r.crc ^ 1).fields["code"] == E["CRC_MISMATCH"]
+    r.ok("ARM", config_crc=r.crc)
+    assert r.state == "ARMED"
+    pwm, en = r.tick()
+    assert en == 1 and np.all(pwm == 0)  # holding, no error
+    r.ok("DISARM")
+    pwm, en = r.tick()
+    assert r.state == "DISARMED" and en == 0
+
+
+@pytest.mark.parametrize("where", ["DISARMED", "ARMED", "MOVING"])
+def test_estop_latches_until_clear(where):
+    r = Rig()
+    if where != "DISARMED":
+        r.arm()
+    if where == "MOVING":
+        r.move([0.1, 0.6, 0.0])
+        r.tick()
+        assert r.state == "MOVING"
+    r.core.rx(P.encode_frame("ESTOP", r.seq))
+    r.core.poll()
+    pwm, en = r.tick()  # PWM off in the very next tick
+    assert en == 0 and np.all(pwm == 0) and r.state == "FAULT"
+    r.core.poll()
+    r.core.tx()
+    for _ in range(5):
+        assert r.tick()[1] == 0
+    assert r.send("ARM", config_crc=r.crc).fields["code"] == E["BAD_STATE"]
+    st = r.send("STATUS").fields
+    assert st["fault"] == P.FAULTS["ESTOP"] and st["latched"] == 1
+    r.ok("CLEAR")
+    assert r.state == "DISARMED"
+    assert r.send("STATUS").fields["latched"] == 0
+
+
+def _fault_case(name, r):
+    cpm = r.cfg["cables"][0]["cpm"]
+    if name == "FOLLOWING_ERROR":
+        return dict(counts=[6000, 0, 0, 0])  # limit 5000 counts, jump limit 20000
+    if name == "OVERCURRENT":
+        return dict(adc=[0, 0, 900, 0])  # 900 * 5 V / 1023 / 0.5 ohm = 8.8 A > 4 A
+    if name == "CORD_RANGE":
+        # the longest cord paid out 2 cm beyond l_max (1 cm above its length at home)
+        i = int(np.argmax(r.core.l_home))
+        c = [0, 0, 0, 0]
+        c[i] = -int(0.02 * cpm)
+        return dict(counts=c)
+    if name == "ENCODER":
+        return dict(encoder_error=[0, 1, 0, 0])
+    if name == "COUNT_JUMP":
+        return dict(counts=[0, 0, 0, 25000])
+    raise AssertionError(name)
+
+
+@pytest.mark.parametrize("fault", ["FOLLOWING_ERROR", "OVERCURRENT", "CORD_RANGE",
+                                   "ENCODER", "COUNT_JUMP"])
+def test_category_0_faults(fault):
+    kw = dict(jump_limit=20000)
+    if fault == "CORD_RANGE":
+        from cablescaffold.model.kinematics import cable_lengths
+        kw.update(l_range=(0.01, float(cable_lengths(RIG, START).max()) + 0.01),
+                  ferr_limit=1e6, jump_limit=30000)
+    r = Rig(**kw)
+    r.arm()
+    assert r.tick()[1] == 1
+    pwm, en = r.tick(**_fault_case(fault, r))
+    assert en == 0 and np.all(pwm == 0) and r.state == "FAULT"
+    st = r.send("STATUS").fields
+    assert st["fault"] == P.FAULTS[fault]
+    assert st["latched"] & (1 << (P.FAULTS[fault] - 1))
+
+
+def test_config_corruption_is_a_fault():
+    r = Rig()
+    r.arm()
+    r.core.core.ctl.active.cable[3].kp = 0.95  # a bit flipped in RAM, say
+    for _ in range(2 * (P.CABLES + 1)):  # one full pass of the periodic check
+        r.core.poll()
+    pwm, en = r.tick()
+    assert en == 0 and r.state == "FAULT"
+    assert r.send("STATUS").fields["fault"] == P.FAULTS["CONFIG_CRC"]
+
+
+def _ref_steps(r, n, **tick):  # the reference of the next n ticks
+    refs = []
+    for _ in range(n):
+        r.tick(**tick)
+        refs.append(r.core.ref_counts.astype(float))
+    return np.array(refs)
+
+
+@pytest.mark.parametrize("cause", ["STOP", "HEARTBEAT"])
+def test_category_1_stop_ramps_all_cords_together(cause):
+    """During a MOVE at cruise, a stop command or a lost heartbeat slows the profile's time
+    by one common factor that falls linearly to zero, so every cord's reference velocity is
+    scaled by it and the platform stays on its planned line (cords coordinated); the fastest
+    cord decelerates at stop_decel. Then ARMED (STOP) or DISARMED (heartbeat: category 1,
+    power removed after the ramp)."""
+    decel = 0.05
+    r = Rig(heartbeat_ms=300, stop_decel=decel)
+    r.arm()
+    goal = np.array([0.1, 0.6, 0.0])
+    r.move(goal, v=0.05, a=0.1)
+    for _ in range(150):  # at cruise after 0.5 s, the heartbeat kept alive
+        r.core.rx(P.encode_frame("HEARTBEAT", r.seq))
+        r.seq += 1
+        r.core.poll()
+        r.tick()
+        r.core.poll()
+        r.core.tx()
+    rate = r.cfg["rig"]["rate_hz"]
+    cpm = r.cfg["cables"][0]["cpm"]
+    r.tick()
+    ref0 = r.core.ref_counts.astype(float)
+    r.tick()
+    v0 = r.core.ref_counts.astype(float) - ref0  # cruise step, counts per tick
+    if cause == "STOP":
+        r.core.rx(P.encode_frame("STOP", r.seq))
+        r.core.poll()
+    poses, refs, fs = [], [], []
+    for _ in range(500):
+        if cause == "STOP":  # the host is there: only the command stops
+            r.core.rx(P.encode_frame("HEARTBEAT", r.seq))
+            r.seq += 1
+            r.core.poll()
+        r.tick()
+        r.core.poll()
+        r.core.tx()
+        poses.append(r.core.pose.astype(float))
+        refs.append(r.core.ref_counts.astype(float))
+        fs.append(float(r.core.core.ctl.stop_f) if r.state == "STOPPING" else np.nan)
+    poses, refs, fs = np.array(poses), np.array(refs), np.array(fs)
+    steps = np.diff(refs, axis=0)
+    assert r.state == ("ARMED" if cause == "STOP" else "DISARMED")
+    # on the line from the start to the goal: cross product ~ float32 rounding
+    d = (goal[:2] - np.array(START[:2])) / np.hypot(*(goal[:2] - np.array(START[:2])))
+    rel = poses[:, :2] - np.array(START[:2])
+    assert np.abs(rel[:, 0] * d[1] - rel[:, 1] * d[0]).max() < 1e-6
+    # the common factor falls linearly (float32 steps), over the fastest cord's cruise
+    # speed divided by stop_decel (within two ticks)
+    f = fs[~np.isnan(fs)]
+    df = np.diff(f)
+    np.testing.assert_allclose(df, df[0], atol=1e-6)
+    assert df[0] < 0
+    v_peak = np.abs(v0).max() / cpm * rate
+    assert abs(len(f) - v_peak / decel * rate) <= 2
+    # the cords' speeds scale with it: the path speed is f times the cruise speed
+    ds = np.diff(rel @ d)
+    k = np.flatnonzero(~np.isnan(fs))[1:]
+    np.testing.assert_allclose(ds[k - 1], f[1:] * 0.05 / rate, atol=2e-7)
+    assert np.all(np.abs(steps) <= np.abs(v0) * 1.02 + 1e-3)  # never faster: no jump
+    st = r.send("STATUS").fields
+    assert st["stop_cause"] == P.STOP_CAUSES["STOP_CMD" if cause == "STOP" else "HEARTBEAT"]
+    if cause == "HEARTBEAT":
+        assert st["heartbeat_losses"] == 1 and r.tick()[1] == 0
+
+
+def test_heartbeat_lost_while_holding_disarms():
+    r = Rig(heartbeat_ms=100)
+    r.arm()
+    rate = r.cfg["rig"]["rate_hz"]
+    n = int(0.1 * rate)
+    for _ in range(n):
+        assert r.tick()[1] == 1
+    for _ in range(2):
+        r.tick()
+    assert r.state == "DISARMED" and r.tick()[1] == 0
+
+
+# ---- streamed references -------------------------------------------------------------------
+
+
+def test_stream_end_holds_the_last_point():
+    r = Rig()
+    r.arm()
+    t0 = r.core.tick_count + 2
+    pts = np.array([[1, -1, 2, -2], [2, -2, 4, -4], [3, -3, 6, -6]], float)
+    assert r.stream(t0, pts, end=True).name == "ACK"
+    refs = _ref_steps(r, 6)
+    np.testing.assert_array_equal(refs[0], 0.0)  # before the start tick: held
+    np.testing.assert_array_equal(refs[1:4], pts)
+    np.testing.assert_array_equal(refs[4:], pts[[-1, -1]])
+    assert r.state == "ARMED" and r.core.counters()["underruns"] == 0
+
+
+def test_stream_underrun_is_a_controlled_stop():
+    r = Rig(stop_decel=1.0)  # 10 counts per tick = 3.9 cm/s: 8 ticks of ramp
+    r.arm()
+    t0 = r.core.tick_count + 1
+    pts = np.arange(1, 4)[:, None] * np.array([10.0, -10.0, 5.0, -5.0])
+    r.stream(t0, pts)  # no END: the queue runs dry while moving
+    refs = _ref_steps(r, 40)
+    steps = np.diff(refs, axis=0)
+    assert r.core.counters()["underruns"] == 1
+    assert r.state == "ARMED"
+    # no jump: the reference keeps going with the last step and slows down linearly
+    assert np.all(np.abs(steps) <= 10.0 + 1e-4)
+    assert np.all(np.diff(np.abs(steps[2:, 0])) <= 1e-4)
+    assert r.send("STATUS").fields["stop_cause"] == P.STOP_CAUSES["UNDERRUN"]
+
+
+@pytest.mark.parametrize("case,code", [
+    ("late", "LATE"), ("gap", "NOT_CONTIGUOUS"), ("full", "QUEUE_FULL"), ("jump", "JUMP"),
+    ("range", "RANGE"), ("mode", "NOT_SUPPORTED"), ("disarmed", "BAD_STATE"),
+])
+def test_stream_refusals(case, code):
+    r = Rig(jump_limit=100)
+    if case != "disarmed":
+        r.arm()
+    else:
+        r.home()
+    now = r.core.tick_count
+    pts = np.zeros((3, 4))
+    if case == "late":
+        rep = r.stream(now - 1, pts)
+    elif case == "gap":
+        r.stream(now + 100, pts)
+        rep = r.stream(now + 104, pts)
+    elif case == "full":
+        for j in range(P.QUEUE_POINTS // 3):
+            r.stream(now + 100 + 3 * j, pts)
+        rep = r.stream(now + 100 + 3 * (P.QUEUE_POINTS // 3), pts)
+    elif case == "jump":
+        rep = r.stream(now + 5, [[0, 0, 500, 0]])
+    elif case == "range":
+        rep = r.stream(now + 5, [[0, 0, 0, 1e6]])
+    elif case == "mode":
+        rep = r.send("STREAM_POINTS", check=False, start_tick=now + 5, count=1, flags=0,
+                     ref=np.zeros(12), ff=np.zeros(12), mode=[1, 0, 0])
+    else:
+        rep = r.stream(now + 5, pts)
+    assert rep.name == "ERROR" and rep.fields["code"] == E[code], rep
+
+
+# ---- telemetry -------------------------------------------------------------------------------
+
+
+def test_telemetry_drops_are_counted_and_visible_as_gaps():
+    r = Rig(decimation=1)
+    r.arm()
+    r.core.tx()
+    for _ in range(10):  # nobody reads: 4 slots, then drops
+        r.tick()
+    frames = [f for f in P.FrameParser().feed(r.core.tx()) if f.name == "TELEMETRY"]
+    dropped = r.core.counters()["tlm_dropped"]
+    assert len(frames) == 4 and dropped == 6
+    for _ in range(3):
+        r.tick()
+    more = [f for f in P.FrameParser().feed(r.core.tx()) if f.name == "TELEMETRY"]
+    assert (more[0].seq - frames[-1].seq) % 256 == dropped + 1  # the gap shows the loss
+    assert [f.fields["tick"] for f in more] == list(range(more[0].fields["tick"],
+                                                          more[0].fields["tick"] + 3))
+
+
+# ---- the C parser equals the Python parser --------------------------------------------------
+
+
+def test_c_parser_counts_like_python():
+    rng = np.random.default_rng(11)
+    stream = bytearray()
+    for i in range(400):
+        kind = rng.integers(4)
+        fr = bytearray(P.encode_frame("HEARTBEAT", i) if kind else
+                       P.encode_frame("STATUS", i))
+        if kind == 1:
+            fr[rng.integers(len(fr))] ^= 1 << int(rng.integers(8))
+        elif kind == 2:
+            fr = fr[:int(rng.integers(1, len(fr)))]
+        stream += fr + rng.integers(0, 256, int(rng.integers(4))).astype(np.uint8).tobytes()
+    py = P.FrameParser()
+    py.feed(bytes(stream))
+    core = FirmwareCore()
+    out = P.FrameParser()
+    replies = 0
+    for i in range(0, len(stream), 3):  # the core answers as it goes (at most one frame
+        core.rx(bytes(stream[i:i + 3]))  # completes per 3 bytes: the queue never fills)
+        core.poll()
+        core.tick(np.zeros(4))
+        core.poll()
+        replies += len(out.feed(core.tx()))
+    c = core.counters()
+    for k in ("frames", "bad_crc", "bad_len", "garbage", "unknown", "bad_size", "seq_gap"):
+        assert c["rx_" + k] == py.counters[k], k
+    # a truncated frame swallows the next frames until its length is in; its CRC then fails
+    # and the rescan delivers them together, beyond the 2-frame queue: dropped, counted,
+    # and every other frame answered
+    assert c["rx_frames"] - c["rx_dropped"] == replies and c["tx_dropped"] == 0
+
+
+# ---- differential: the C PI against the numba pi -------------------------------------------
+
+
+def _counts_sequence(c_ref, rng):
+    """Counts around the reference: a slow wave, a random walk, and a stretch far behind
+    (saturation and anti-windup) and one far ahead."""
+    K = len(c_ref)
+    k = np.arange(K)[:, None]
+    off = 40 * np.sin(2 * np.pi * k / 400 + np.arange(4)) \
+        + np.cumsum(rng.integers(-2, 3, (K, 4)), 0) * 0.5
+    off[800:900] += 600
+    off[2000:2100] -= 450
+    return np.floor(c_ref + off).astype(np.int64)
+
+
+def test_pi_equals_numba_controller():
+    """Same counts, same reference (streamed as counts from the plan's encoder_lengths):
+    the duties are equal levels except where float32 arithmetic moves u across a rounding
+    tie (|u - (m + 1/2)| below 0.01 level), which must be rare."""
+    sc, ref, ctrl = SC1, REF1, CTRL1
+    cfg = config_from_params(sc.rig, ctrl.params, jump_limit=5000, ferr_limit=1e6)
+    l_init = ref.lengths[0]
+    cpm = sc.rig.counts_per_meter
+    c_ref = (l_init - ref.encoder_lengths) * cpm
+    K = len(c_ref)
+    rng = np.random.default_rng(2024)
+    counts = _counts_sequence(c_ref, rng)
+    core = FirmwareCore()
+    crc = core.configure(cfg)
+    zero = np.zeros(4, np.int64)
+    core.tick(zero)
+    seq = 0
+
+    def send(name, **f):
+        nonlocal seq
+        core.rx(P.encode_frame(name, seq, **f))
+        seq += 1
+        core.poll()
+        core.tick(zero)
+        core.poll()
+        for fr in P.FrameParser().feed(core.tx()):
+            assert fr.name == "ACK", fr
+
+    p0 = sc.trajectory_spec["start"]
+    send("HOME", x=p0[0], y=p0[1], theta=p0[2])
+    send("ARM", config_crc=crc)
+    start = core.tick_count + 1
+    sent = 0
+    duty_c = np.zeros((K, 4), np.int64)
+    # a float64 replica of the law (levels per count) to locate the ties
+    kp = np.array([c["kp"] for c in cfg["cables"]])
+    ki = np.array([c["ki"] for c in cfg["cables"]])
+    integ = np.zeros(4)
+    u64 = np.zeros((K, 4))
+    while core.tick_count < start:  # hold (counts at the reference: nothing integrates)
+        if sent < K:
+            n = min(P.STREAM_K, K - sent)
+            pts = np.zeros((P.STREAM_K, 4))
+            pts[:n] = c_ref[sent:sent + n]
+            core.rx(P.encode_frame("STREAM_POINTS", seq, start_tick=start + sent, count=n,
+                                   flags=1 if sent + n == K else 0, ref=pts.ravel(),
+                                   ff=np.zeros(12), mode=[0, 0, 0]))
+            seq += 1
+            sent += n
+            core.poll()
+        core.tick(zero)
+        core.poll()
+        core.tx()
+    ctrl.reset()
+    for k in range(K):
+        if sent < K and core.core.ctl.q_count < P.QUEUE_POINTS - P.STREAM_K:
+            n = min(P.STREAM_K, K - sent)
+            pts = np.zeros((P.STREAM_K, 4))
+            pts[:n] = c_ref[sent:sent + n]
+            core.rx(P.encode_frame("STREAM_POINTS", seq, start_tick=start + sent, count=n,
+                                   flags=1 if sent + n == K else 0, ref=pts.ravel(),
+                                   ff=np.zeros(12), mode=[0, 0, 0]))
+            seq += 1
+            sent += n
+            core.poll()
+        pwm, en = core.tick(counts[k])
+        core.poll()
+        for fr in P.FrameParser().feed(core.tx()):
+            assert fr.name == "ACK", fr
+        assert en == 1, (k, core.state)
+        duty_c[k] = pwm
+        e = c_ref[k] - counts[k]
+        u_try = kp * e + ki * (integ + e)
+        grow = ~(((u_try > 255) & (e > 0)) | ((u_try < -255) & (e < 0)))
+        integ = integ + np.where(grow, e, 0.0)
+        u64[k] = np.clip(kp * e + ki * integ, -255, 255)
+    duty_py = np.zeros((K, 4), np.int64)
+    for k in range(K):
+        duty_py[k] = np.rint(ctrl.update(k / sc.rate, counts[k], np.zeros(4)) * 255)
+    assert core.state == "ARMED" and core.core.ctl.q_count == 0
+    np.testing.assert_array_equal(np.rint(u64), duty_py)  # the replica is the numba law
+    diff = duty_c != duty_py
+    assert np.all(np.abs(duty_c - duty_py) <= 1)
+    tie = np.abs(np.abs(u64 - np.floor(u64)) - 0.5) < 0.01
+    assert np.all(tie[diff]), np.argwhere(diff & ~tie)[:5]
+    assert diff.sum() <= 0.002 * diff.size, diff.sum()
+    print(f"PI: {diff.size} duties, {int(diff.sum())} differ by one level at ties, "
+          f"{int((np.abs(duty_py) == 255).sum())} saturated")
+    assert np.any(np.abs(duty_py) == 255)  # saturation was exercised
+
+
+# ---- the on-board trapezoid and IK against the host's plan ----------------------------------
+
+
+def _trapezoid_scenarios():
+    out = []
+    for name in scenario_names():
+        if load_scenario(name).trajectory_spec.get("type") == "trapezoid":
+            out.append(name)
+    return out
+
+
+@pytest.mark.parametrize("name", _trapezoid_scenarios())
+def test_move_equals_host_plan(name):
+    """HOME at the start pose, MOVE to the goal: the core's float32 reference counts equal
+    the host's float64 plan (control.plan, counts from its first lengths) within one count
+    all along; in fact within 0.05 count (float32 rounding of ~0.6 m lengths is 3e-8 m,
+    0.002 count, and of profile times ~1e-6 s)."""
+    sc = load_scenario(name)
+    ref = plan(sc.rig, sc.trajectory, sc.rate, controller="pi")
+    ctrl = CordController(sc.rig, ref, rate=sc.rate, kp=sc.kp, ki=sc.ki,
+                          gain_units=sc.gain_units)
+    cfg = config_from_params(sc.rig, ctrl.params, jump_limit=30000, ferr_limit=1e7,
+                             omega_limit=10.0)
+    cpm = sc.rig.counts_per_meter
+    c_host = (ref.lengths[0] - ref.lengths) * cpm
+    core = FirmwareCore()
+    crc = core.configure(cfg)
+    spec = sc.trajectory_spec
+    zero = np.zeros(4, np.int64)
+    core.tick(zero)
+    seq = 0
+    for nm, f in (("HOME", dict(x=spec["start"][0], y=spec["start"][1],
+                                theta=spec["start"][2])),
+                  ("ARM", dict(config_crc=crc)),
+                  ("MOVE", dict(x=spec["goal"][0], y=spec["goal"][1], theta=spec["goal"][2],
+                                v_max=spec["v_max"], a_max=spec["a_max"],
+                                omega_max=0.0, alpha_max=0.0))):
+        core.rx(P.encode_frame(nm, seq, **f))
+        seq += 1
+        core.poll()
+        if nm == "MOVE":
+            break
+        core.tick(zero)
+        core.poll()
+        assert P.FrameParser().feed(core.tx())[0].name == "ACK"
+    got = np.zeros_like(c_host)
+    for k in range(len(c_host)):
+        # counts follow the plan (no following-error fault; the heartbeat is kept fed)
+        core.rx(P.encode_frame("HEARTBEAT", seq))
+        seq += 1
+        core.poll()
+        core.tick(np.rint(c_host[k]).astype(np.int64))
+        core.poll()
+        core.tx()
+        got[k] = core.ref_counts
+    core.tick(np.rint(c_host[-1]).astype(np.int64))  # the plan's last sample is <= T
+    assert core.state == "ARMED"
+    err = np.abs(got - c_host)
+    assert err.max() < 1.0
+    assert err.max() < 0.05, err.max()
+    print(f"{name}: {len(c_host)} ticks, max |core - host| = {err.max():.4f} count")
+    np.testing.assert_allclose(core.pose, spec["goal"], atol=1e-6)
