@@ -301,6 +301,12 @@ def simulate(
                                           "(and .mp4 with the 'video' extra).")] = False,
     figures: Annotated[bool, typer.Option("--figures/--no-figures",
                                           help="Write the figures (PNG).")] = True,
+    controller: Annotated[str | None, typer.Option(
+        "--controller", help="Override the scenario's controller: pi, pi+ff, pi+ff+tension, "
+        "or firmware (the firmware core's host build in the loop).")] = None,
+    reference: Annotated[str | None, typer.Option(
+        "--reference", help="With --controller firmware: onboard (the core's own MOVE) or "
+        "stream (the host's plan streamed as set points).")] = None,
     as_json: JsonOpt = False,
 ) -> None:
     """Run a closed-loop simulation and write its time series, metrics and figures."""
@@ -310,6 +316,14 @@ def simulate(
     sc = load_scenario(scenario)
     if rig is not None:
         sc = scenario_from_dict(sc.to_dict(), rig=_load(rig), source=sc.source)
+    changes = {k: v for k, v in (("controller", controller), ("reference", reference))
+               if v is not None}
+    if changes:
+        try:
+            sc = sc.with_(**changes)
+        except InputError as exc:  # name the option, not the file's key
+            opt = "--reference" if "reference" in str(exc.field) else "--controller"
+            raise UsageError(f"{opt}: {exc}", opt) from None
     from .sim import simulate as run
 
     res = _with_progress(lambda cb: run(sc, force=force, progress=cb), sc.duration)

@@ -73,8 +73,10 @@ def simulate(scenario="paper-sim", force: bool = False, progress=None,
     rig = sc.rig
     n = rig.n
     stage("load")
-    ref = plan(rig, sc.trajectory, sc.rate, duration=sc.duration, controller=sc.controller,
-               tension_set=sc.tension_set, pretension=sc.pretension)
+    firmware = sc.controller == "firmware"  # the firmware core follows the plain PI's plan
+    ref = plan(rig, sc.trajectory, sc.rate, duration=sc.duration,
+               controller="pi" if firmware else sc.controller, tension_set=sc.tension_set,
+               pretension=sc.pretension)
     stage("plan")
     verdict = check_motion(rig, ref.t, ref.pose, ref.acceleration)
     stage("check")
@@ -108,8 +110,14 @@ def simulate(scenario="paper-sim", force: bool = False, progress=None,
     if progress is not None:
         progress(0.0)
     stage("setup")
-    code, kf = closed_loop(X, params, sensors, ctrl.params, ctrl.tables, ctrl.state, K, sub, h,
-                           noise, log_X, log_T, log_duty, log_counts)
+    if firmware:
+        from .firmware_loop import run_firmware
+
+        code, kf = run_firmware(sc, ref, ctrl, X, l0z, K, sub, h, noise, log_X, log_T,
+                                log_duty, log_counts)
+    else:
+        code, kf = closed_loop(X, params, sensors, ctrl.params, ctrl.tables, ctrl.state, K,
+                               sub, h, noise, log_X, log_T, log_duty, log_counts)
     stage("loop")
     if progress is not None:
         progress(1.0)

@@ -17,7 +17,8 @@ File format (SI units)::
     # end_angle, theta_start, theta_end; trapezoid/scurve: omega_max, alpha_max (pure rotation)
 
     [controller]
-    type = "pi"                    # pi | pi+ff | pi+ff+tension
+    type = "pi"                    # pi | pi+ff | pi+ff+tension | firmware
+    reference = "onboard"          # firmware only: onboard (MOVE, trapezoids) | stream
     kp = 2000.0
     ki = 500.0
     gain_units = "N*m/m"           # V/m | N*m/m | pwm/count
@@ -138,6 +139,14 @@ class Param:
                         choices=self.choices if self.check == "choice" else None)
 
 
+# Controllers a scenario can name: the numba cord controllers (control.CONTROLLERS) and
+# "firmware", the host build of the firmware core in the loop (sim/firmware_loop.py), which
+# follows the plan of "pi" (no feed-forward) and takes the same gains.
+SCENARIO_CONTROLLERS = (*CONTROLLERS, "firmware")
+# Where the firmware's reference comes from: its own trapezoid and IK (a MOVE, as the paper's
+# Arduino does) or the host's plan streamed as cord set points.
+FIRMWARE_REFERENCES = ("onboard", "stream")
+
 # The scenario's scalar settings, declared once: Scenario's defaults, the file's sections,
 # to_dict and with_ all come from this table (field name -> Param).
 PARAMS: dict[str, Param] = {
@@ -146,7 +155,11 @@ PARAMS: dict[str, Param] = {
     "duration": Param("", "duration", "float", 0.0, "s", "positive",
                       doc="simulated time (default: trajectory + settle)"),
     "controller": Param("controller", "type", "str", "pi", check="choice",
-                        choices=CONTROLLERS, doc="controller"),
+                        choices=SCENARIO_CONTROLLERS,
+                        doc="controller: a numba one, or the firmware core in the loop"),
+    "reference": Param("controller", "reference", "str", "onboard", check="choice",
+                       choices=FIRMWARE_REFERENCES,
+                       doc="firmware: the core's own MOVE (trapezoids) or streamed set points"),
     "kp": Param("controller", "kp", "float", 2000.0, "", "nonneg",
                 doc="proportional gain, in gain_units"),
     "ki": Param("controller", "ki", "float", 500.0, "", "nonneg",
@@ -199,6 +212,7 @@ class Scenario:
     trajectory: Any
     trajectory_spec: dict
     controller: str = _default("controller")
+    reference: str = _default("reference")
     kp: float = _default("kp")
     ki: float = _default("ki")
     gain_units: str = _default("gain_units")
@@ -411,6 +425,26 @@ def _run_bytes(n: int, samples: float, noise: bool) -> float:
     return 8.0 * per_sample * samples
 
 
+def _check_firmware(sc: Scenario) -> None:
+    """What the firmware core in the loop needs: its four cables, a trapezoid for its own
+    MOVE, a rate its configuration accepts."""
+    from ..protocol import BY_NAME, CABLES
+
+    if sc.rig.n != CABLES:
+        raise ScenarioError(f"controller.type: the firmware drives {CABLES} cables, the rig "
+                            f"has {sc.rig.n}", "controller.type")
+    kind = sc.trajectory_spec.get("type") if isinstance(sc.trajectory_spec, dict) else None
+    if sc.reference == "onboard" and kind != "trapezoid":
+        raise ScenarioError(f"controller.reference: the firmware's own MOVE is a trapezoid; a "
+                            f"{kind} trajectory needs reference = \"stream\"",
+                            "controller.reference")
+    spec = next(f for f in BY_NAME["CONFIG_RIG"].fields if f.name == "rate_hz")
+    lo, hi = spec.lo, spec.hi
+    if not lo <= sc.rate <= hi:
+        raise ScenarioError(f"controller.rate: the firmware runs at {lo:g} to {hi:g} Hz, got "
+                            f"{sc.rate:g} Hz", "controller.rate")
+
+
 def check_run(sc: Scenario) -> None:
     """The checks across fields of a scenario, and its resource budgets; cheap (no sampling),
     so they run before anything is planned, allocated or simulated.
@@ -424,6 +458,8 @@ def check_run(sc: Scenario) -> None:
         :data:`MAX_RUN_BYTES` bytes; gains that overflow once converted to volts per metre.
     """
     rate, step, duration = sc.rate, sc.step, sc.duration
+    if sc.controller == "firmware":
+        _check_firmware(sc)
     t_top = float(np.min(sc.rig.t_max))
     for name, v in (("plant.pretension", sc.pretension), ("controller.tension_set",
                                                           sc.tension_set)):
