@@ -190,8 +190,10 @@ def tensions(
     as_json: JsonOpt = False,
 ) -> None:
     """Cable tensions holding the platform still under gravity."""
+    import numpy as np
+
     from .model.kinematics import cable_lengths
-    from .model.statics import METHODS
+    from .model.statics import METHODS, REASONS
     from .model.workspace import evaluate_poses
 
     if method not in ("min", "mid"):
@@ -208,7 +210,9 @@ def tensions(
     res = solve(r, pose, method=method)
     ev = evaluate_poses(r, pose)
     feasible = bool(ev.feasible)
-    t = [float(v) for v in res.tensions]
+    # no distribution at a singular pose: say so, never print NaN (JSON null)
+    t = [float(v) for v in res.tensions] if np.all(np.isfinite(res.tensions)) else None
+    margin = float(res.margin) if np.isfinite(res.margin) else None
     out = {
         "pose": pose,
         "lengths": cable_lengths(r, pose).tolist(),
@@ -216,20 +220,23 @@ def tensions(
         "feasible": feasible,
         "wrench_closure": bool(ev.wrench_closure),
         "slack": res.slack_cables if feasible else [],
-        "margin": float(res.margin),
+        "margin": margin,
         "reason": ev.why(0) if not feasible else "feasible",
     }
     if as_json:
         _emit_json(out)
         return
     typer.echo(f"pose: x = {pose[0]:g} m, y = {pose[1]:g} m, theta = {pose[2]:g} rad")
-    for i, v in enumerate(t, start=1):
+    if t is None:
+        typer.echo(f"  no tension distribution: {REASONS[int(res.reason)]}")
+    for i, v in enumerate(t or [], start=1):
         typer.echo(f"  T{i} = {v:.4f} N")
     typer.echo(f"feasible: {'yes' if feasible else 'no: ' + out['reason']}")
     typer.echo(f"wrench closure: {'yes' if out['wrench_closure'] else 'no'}")
     slack = ", ".join(str(s) for s in out["slack"]) or "none"
     typer.echo(f"cables at their lower bound: {slack}")
-    typer.echo(f"tension margin: {out['margin']:.4g} N")
+    typer.echo("tension margin: " + (f"{margin:.4g} N" if margin is not None else
+                                     "none (no tension distribution)"))
 
 
 @app.command()
