@@ -1,4 +1,5 @@
-"""Discrete-time cord controllers: the same objects run the simulation and (later) the rig.
+"""Discrete-time cord controllers: the law the simulation runs and the firmware mirrors
+(firmware/core: the same PI in PWM levels per count; tests/test_firmware_core.py compares them).
 
 A controller has explicit state, ``reset()``, and one ``update(t, counts, currents)`` per
 control period that sees only what the real microcontroller sees (encoder counts since start,
