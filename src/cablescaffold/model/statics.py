@@ -7,7 +7,11 @@ For a pose and an external wrench ``w`` on the platform (gravity by default) the
 * ``n = 4`` (one degree of redundancy): ``t = t_p + lam h`` with ``h`` spanning the null space
   of ``W`` (the generalised cross product of its rows); every bound is an interval of ``lam``,
   and their intersection is exact. Vectorised over poses.
-* ``n > 4``: a linear or quadratic program per pose (scipy).
+* ``n > 4``: the same programs in the null space ``t = t_p + N lam`` (``N`` orthonormal,
+  ``n - 3`` columns), solved by a compiled active-set method per pose, warm-started along a
+  path (:mod:`cablescaffold.model.tension_lp`, which cites the methods). The scipy (HiGHS)
+  programs of earlier releases stay as the reference the tests compare against
+  (:func:`_tensions_highs`).
 
 Methods of choosing one solution: ``"min"`` (least total tension, the default: the paper's "one
 cord unloaded", a cable sits at its lower bound), ``"mid"`` (the centre of the feasible
@@ -232,10 +236,9 @@ def tensions(
                                                          (*batch, rig.n))
     if rig.n == 4:
         return _tensions4(rig, pose, w, lo, hi, method, prev)
-    W = structure_matrix(rig, pose)
-    if rig.n == 3:
-        return _tensions3(W, w, lo, hi, method)
-    return _tensions_qp(W, w, lo, hi, method, prev)
+    if rig.n > 4:
+        return _tensions_any(rig, pose, w, lo, hi, method, prev)
+    return _tensions3(structure_matrix(rig, pose), w, lo, hi, method)
 
 
 def _flat4(pose, w):
@@ -278,6 +281,56 @@ def feasibility4(rig: Rig, pose, wrench) -> tuple[np.ndarray, ...]:
                     feasible, closure, reason, np.empty((1, 2)), margin)
     return (feasible.reshape(batch), closure.reshape(batch), reason.reshape(batch),
             margin.reshape(batch))
+
+
+def _run_any(rig, pose, w, lo, hi, method, prev, full):
+    """The compiled n-cable kernel (:func:`tension_lp.tensions_batch`) over any batch shape,
+    warm-started from pose to pose; flat outputs and the batch shape."""
+    from .kernels import METHOD_CODES
+    from .tension_lp import tensions_batch
+
+    n = rig.n
+    batch, P, Wr = _flat4(pose, w)
+    N = P.shape[0]
+    Pr = (np.zeros((1, n)) if prev is None
+          else np.ascontiguousarray(np.broadcast_to(prev, (*batch, n)).reshape(-1, n)))
+    T = np.empty((N, n)) if full else np.empty((1, n))
+    feasible = np.empty(N, bool)
+    closure = np.empty(N, bool)
+    reason = np.empty(N, np.int64)
+    margin = np.empty(N)
+    iters = np.empty(N, np.int64)
+    tensions_batch(P, Wr, rig.anchors, rig.attachments, lo, hi, METHOD_CODES[method], Pr,
+                   full, True, T, feasible, closure, reason, margin, iters)
+    return batch, T, feasible, closure, reason, margin
+
+
+def feasibility(rig: Rig, pose, wrench) -> tuple[np.ndarray, ...]:
+    """:func:`feasibility4` for any ``n >= 4`` (the exact kernel for four cables, the compiled
+    programs of :mod:`~cablescaffold.model.tension_lp` for more): feasible, wrench_closure,
+    reason, margin, as the fields of :func:`tensions`, without the tensions."""
+    if rig.n == 4:
+        return feasibility4(rig, pose, wrench)
+    lo, hi = _bounds(rig, None, None)
+    batch, _, feasible, closure, reason, margin = _run_any(
+        rig, np.asarray(pose, float), np.asarray(wrench, float), lo, hi, "min", None, False)
+    return (feasible.reshape(batch), closure.reshape(batch), reason.reshape(batch),
+            margin.reshape(batch))
+
+
+def _tensions_any(rig, pose, w, lo, hi, method, prev) -> TensionResult:
+    """n > 4: the compiled active-set programs (any batch shape)."""
+    n = rig.n
+    batch, T, feasible, closure, reason, margin = _run_any(rig, pose, w, lo, hi, method, prev,
+                                                           True)
+    T = T.reshape(*batch, n)
+    feasible = feasible.reshape(batch)
+    return TensionResult(
+        tensions=T, feasible=feasible, wrench_closure=closure.reshape(batch),
+        slack=feasible[..., None] & at_lower_bound(T, lo, hi),
+        reason=reason.reshape(batch), interval=np.full((*batch, 2), np.nan),
+        null_vector=np.full((*batch, n), np.nan), margin=margin.reshape(batch), method=method,
+    )
 
 
 def _tensions4(rig, pose, w, lo, hi, method, prev) -> TensionResult:
@@ -329,8 +382,10 @@ def _tensions3(W, w, lo, hi, method) -> TensionResult:
     )
 
 
-def _tensions_qp(W, w, lo, hi, method, prev) -> TensionResult:
-    """General redundancy (n > 4): one LP/QP per pose with scipy."""
+def _tensions_highs(W, w, lo, hi, method, prev) -> TensionResult:
+    """The reference for any redundancy: one LP/QP per pose with scipy (HiGHS, SLSQP for
+    "closest"), ``W`` (..., 3, n). The path of n > 4 before the compiled kernel; kept as the
+    oracle of the tests and the benchmark (about 1 ms per program)."""
     from scipy.optimize import linprog, minimize
 
     batch = W.shape[:-2]

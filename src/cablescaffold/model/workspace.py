@@ -15,7 +15,7 @@ import numpy as np
 from ..errors import InfeasibleMotionError, InputError
 from .kinematics import inside_frame
 from .rig import Rig
-from .statics import REASONS, feasibility4, platform_wrench, tensions
+from .statics import REASONS, feasibility, platform_wrench, tensions
 
 __all__ = [
     "PoseEvaluation",
@@ -93,7 +93,8 @@ def evaluate_poses(rig: Rig, poses, wrenches=None, details: bool = True) -> Pose
         minus the inertial wrench, ``w = w_g - (m a_x, m a_y, I_p alpha)``.
     details : bool
         Also return the tensions and slack cables (``False``: those fields are None, and a
-        four-cable rig skips computing them; a motion check needs only feasibility).
+        rig of four or more cables skips computing them; a motion check needs only
+        feasibility).
 
     Returns
     -------
@@ -103,7 +104,7 @@ def evaluate_poses(rig: Rig, poses, wrenches=None, details: bool = True) -> Pose
     if p.ndim == 0 or p.shape[-1] != 3:
         raise InputError(f"poses: expected shape (..., 3), got {p.shape}", "poses")
     inside = inside_frame(rig, p)
-    if details or rig.n != 4:
+    if details or rig.n < 4:
         res = tensions(rig, p, wrench=wrenches)
         feas, closure, reason, margin = res.feasible, res.wrench_closure, res.reason, res.margin
         T, slack = (res.tensions, res.slack) if details else (None, None)
@@ -111,7 +112,7 @@ def evaluate_poses(rig: Rig, poses, wrenches=None, details: bool = True) -> Pose
         w = platform_wrench(rig) if wrenches is None else np.asarray(wrenches, float)
         if w.shape[-1:] != (3,):
             raise InputError(f"wrenches: expected shape (..., 3), got {w.shape}", "wrenches")
-        feas, closure, reason, margin = feasibility4(rig, p, np.broadcast_to(w, p.shape))
+        feas, closure, reason, margin = feasibility(rig, p, np.broadcast_to(w, p.shape))
         T = slack = None
     return PoseEvaluation(
         poses=p, inside=inside, feasible=inside & feas, wrench_closure=inside & closure,

@@ -1,7 +1,8 @@
 """The compiled closed loop: sensors, controller and plant stepped together at the control
 rate, logging every period.
 
-One function, specialised per state length (:func:`_make_run`), takes the named packs of the
+One function, specialised per state length (:func:`_make_run`, one per cable count made on
+first use by :func:`run_for` and cached on disk), takes the named packs of the
 plant (:class:`~cablescaffold.packs.PlantParams`), the sensors, the controller (constants,
 reference tables, state) and the logs.
 """
@@ -26,7 +27,7 @@ from .integrator import rk4_stages
 from .plant import derivative
 from .sensors import read_sensors
 
-__all__ = ["closed_loop", "DIVERGENCE_LIMIT"]
+__all__ = ["closed_loop", "run_for", "DIVERGENCE_LIMIT"]
 
 # A state component above this (m, rad, m/s, A) counts as a runaway.
 DIVERGENCE_LIMIT = 1e3
@@ -111,14 +112,28 @@ def _make_run(size: int, stamp: int):
 
 
 _STAMP = _source_stamp(_plant, _integrator, _sensors, _state, _controller, _kernels)
-# the paper rig's four cables, and any other size
-_run_4 = _make_run(STATE.size(4), _STAMP)
-_run = _make_run(0, _STAMP)
+# One compiled loop per state length, made on first use and cached on disk by numba: the
+# closure's cells (size, stamp) are part of numba's cache key, so each specialisation is its
+# own, stable entry of the one index of ``_run`` (tests/test_tensions_any_n.py checks that
+# 5- and 8-cable runs load from the cache in a fresh process). The paper rig's is made now.
+_RUNS: dict[int, object] = {}
+
+
+def run_for(size: int):
+    """The compiled closed loop specialised to states of length ``size`` (made on first use,
+    then kept; numba's on-disk cache serves later processes)."""
+    run = _RUNS.get(size)
+    if run is None:
+        run = _RUNS[size] = _make_run(size, _STAMP)
+    return run
+
+
+_run_4 = run_for(STATE.size(4))  # the paper rig's four cables
 
 
 def closed_loop(X, P, S, Cp, Cr, Cs, K, sub, h, noise, log_X, log_T, log_duty, log_counts):
-    """Run the compiled closed loop (the specialised one when there is one); see
-    :func:`_make_run` for the arguments. Returns ``(status, k_fail)``: status 0 ok, 1 the
-    state diverged at period ``k_fail``."""
-    run = _run_4 if X.shape[0] == STATE.size(4) else _run
+    """Run the compiled closed loop specialised to the state's length; see :func:`_make_run`
+    for the arguments. Returns ``(status, k_fail)``: status 0 ok, 1 the state diverged at
+    period ``k_fail``."""
+    run = run_for(X.shape[0])
     return run(X, P, S, Cp, Cr, Cs, K, sub, h, noise, log_X, log_T, log_duty, log_counts)
