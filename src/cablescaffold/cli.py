@@ -445,6 +445,172 @@ def rig_show(
     typer.echo(f"  encoder            {r.counts_per_meter[0]:.1f} counts/m of cable")
 
 
+# --------------------------------------------------------------------------------------------
+# studies: design check, identification, parameter studies (cablescaffold.studies)
+# --------------------------------------------------------------------------------------------
+
+design_app = typer.Typer(help="Mechatronic design: can the drive do a motion with a payload?",
+                         no_args_is_help=True)
+app.add_typer(design_app, name="design")
+
+
+@design_app.command("check")
+def design_check(
+    rig: Annotated[str | None, typer.Option("--rig", help="Preset name or rig TOML file "
+                                            "(default: the scenario's, else paper).")] = None,
+    payload: Annotated[str, typer.Option(help="Payload at the platform centre, kg.")] = "0",
+    speed: Annotated[str, typer.Option(help="Translation speed over the workspace, m/s.")]
+    = "0.05",
+    accel: Annotated[str, typer.Option(help="Acceleration over the workspace, m/s^2.")]
+    = "0.1",
+    scenario: Annotated[list[str] | None, typer.Option(
+        "--scenario", help="Also check along this scenario (repeatable).")] = None,
+    theta: Annotated[str, typer.Option(help="Lowest platform angle, rad.")] = "0",
+    theta_max: Annotated[str | None, typer.Option(help="Highest platform angle, rad (5 "
+                                                  "angles from --theta).")] = None,
+    resolution: Annotated[int, typer.Option(help="Grid points per axis.")] = 100,
+    safety_factor: Annotated[str, typer.Option(help="On the cord breaking load.")] = "10",
+    pose_resolution: Annotated[str, typer.Option(help="Required pose resolution, m.")]
+    = "1e-4",
+    out: Annotated[Path | None, typer.Option("--out", help="Folder for design.json and the "
+                                             "figures.")] = None,
+    as_json: JsonOpt = False,
+) -> None:
+    """Margins of motors, drivers, supply, cords, encoders and PWM over the workspace and
+    along scenarios; the limiting factor and the largest payload per pose."""
+    kg = _number(payload, "--payload", nonneg=True)
+    v = _number(speed, "--speed", nonneg=True)
+    a = _number(accel, "--accel", nonneg=True)
+    th0 = _number(theta, "--theta")
+    th1 = th0 if theta_max is None else _number(theta_max, "--theta-max", minimum=th0)
+    sf = _number(safety_factor, "--safety-factor", minimum=1.0)
+    res_req = _number(pose_resolution, "--pose-resolution", positive=True)
+    if resolution < 2 or resolution > 4000:
+        raise UsageError(f"--resolution: must be 2..4000, got {resolution}", "--resolution")
+    if out is not None:
+        V.check_writable(out, "--out", error=UsageError)
+    from .studies.design import check_scenario, check_workspace, write_check
+
+    scs = [check_scenario(s, payload=kg, rig=None if rig is None else _load(rig),
+                          safety_factor=sf, required_resolution=res_req)
+           for s in (scenario or [])]
+    r = _load(rig) if rig is not None else (_scenario_rig(scenario[0]) if scenario
+                                            else _load("paper"))
+    check = check_workspace(r, payload=kg, speed=v, accel=a, resolution=resolution,
+                            theta_range=(th0, th1), n_theta=1 if theta_max is None else 5,
+                            safety_factor=sf, required_resolution=res_req)
+    files = [str(p) for p in write_check(check, scs, out)] if out is not None else []
+    summary = {"workspace": check.to_dict(), "scenarios": [s.to_dict() for s in scs],
+               "ok": check.ok and all(s.ok for s in scs), "files": files}
+    if as_json:
+        _emit_json(summary)
+        return
+    w = summary["workspace"]
+    typer.echo(f"design check of rig '{r.name}': payload {kg:g} kg, {v:g} m/s, {a:g} m/s^2, "
+               f"safety factor {sf:g} on the cords")
+    typer.echo(f"  workspace ({w['grid']['nx']} x {w['grid']['ny']} grid, "
+               f"{100 * w['grid']['workspace_fraction']:.0f} % of the frame): "
+               + ("within every rating" if check.ok else "over a rating"))
+    first = w["first_limiting_pose"]
+    if first is not None:
+        typer.echo(f"    first limiting pose ({first['x']:.4f} m, {first['y']:.4f} m): "
+                   f"{first['limit']} at {first['ratio']:.3g} x its rating")
+    typer.echo("    largest ratio demand/capacity: " + ", ".join(
+        f"{k} {v:.3g}" for k, v in w["max_ratio"].items() if v is not None))
+    typer.echo("    limiting factor (share of the workspace): " + ", ".join(
+        f"{k} {100 * v:.0f} %" for k, v in w["limiting_share"].items() if v > 0))
+    mp = w["max_payload"]
+    typer.echo(f"    largest payload: {mp['min']:.3g} kg everywhere, median {mp['median']:.3g} "
+               "kg over the workspace")
+    rs = w["resolutions"]
+    typer.echo(f"    encoder {1e6 * rs['cord_m_per_count']:.1f} um of cord per count "
+               f"(pose {1e6 * rs['pose_m_per_count_worst']:.1f} um worst); PWM "
+               f"{1e3 * rs['pwm_volts_per_level']:.1f} mV per level")
+    for s in summary["scenarios"]:
+        f = s["first_limiting"]
+        verdict = "within every rating" if s["ok"] else (
+            f"over a rating from t = {f['time']:.2f} s ({f['limit']}, {f['ratio']:.3g} x)")
+        typer.echo(f"  scenario '{s['scenario']}': {verdict}; largest payload "
+                   f"{s['max_payload']:.3g} kg; peak currents "
+                   + ", ".join(f"{x:.2f}" for x in s["peak"]["current"]) + " A, peak voltages "
+                   + ", ".join(f"{x:.2f}" for x in s["peak"]["voltage"]) + " V")
+    for p in files:
+        typer.echo(f"  wrote {p}")
+
+
+def _scenario_rig(name: str):
+    from .sim.scenario import load_scenario
+
+    return load_scenario(name).rig
+
+
+@app.command()
+def identify(
+    run_dir: Annotated[Path, typer.Argument(help="Run folder with timeseries.csv.")],
+    out: Annotated[Path, typer.Option("--out", help="Rig TOML file to write.")],
+    rig: RigOpt = "paper",
+    motor: Annotated[bool, typer.Option("--motor", help="Also fit R and Kt = Ke.")] = False,
+    as_json: JsonOpt = False,
+) -> None:
+    """Fit each winch's dry friction and viscous damping (and the motor's R, Kt) to a run's
+    logs; write a rig file with the identified values, each with a note."""
+    from .studies.identify import identify_run
+
+    res = identify_run(run_dir, rig=rig, out=out, motor=motor)
+    if as_json:
+        _emit_json(res.to_dict() | {"out": str(out)})
+        return
+    typer.echo(f"identified from {run_dir} ({', '.join(str(b) for b in res.blocks)} blocks "
+               "per winch; 95 % intervals):")
+    units = {"dry_friction": "N*m", "viscous_damping": "N*m*s/rad", "resistance": "ohm",
+             "torque_constant": "N*m/A"}
+    for k, fits in res.fits.items():
+        typer.echo(f"  {k:16s} " + "  ".join(f"{f.value:.4g} +- {f.half_width:.2g}"
+                                             for f in fits) + f" {units[k]}")
+    typer.echo(f"  wrote {out}")
+
+
+@app.command()
+def study(
+    spec: Annotated[Path, typer.Argument(help="Study spec TOML file.")],
+    out: Annotated[Path, typer.Option("--out", help="Output folder (runs.parquet, "
+                                      "summary.json, figures); resumed if it holds the "
+                                      "study.")],
+    scheduler: Annotated[str | None, typer.Option(
+        "--scheduler", help="Existing dask scheduler, tcp://HOST:PORT.")] = None,
+    workers: Annotated[int | None, typer.Option(
+        "--workers", help="Processes of the local cluster (default: CPU count).")] = None,
+    in_process: Annotated[bool, typer.Option(
+        "--in-process", help="Run in this process (batch.run_batch), no cluster.")] = False,
+    as_json: JsonOpt = False,
+) -> None:
+    """Sweep and Monte Carlo study over rig, scenario and controller fields, on dask."""
+    from .studies.study import load_spec, run_study
+
+    V.check_writable(out, "--out", error=UsageError)
+    s = load_spec(spec)
+    res = run_study(s, out, scheduler=scheduler, workers=workers,
+                    backend="batch" if in_process else "dask",
+                    progress=sys.stderr.isatty() and not as_json)
+    if as_json:
+        _emit_json(res.summary | {"ran": res.ran, "resumed": res.resumed,
+                                  "files": [str(p) for p in res.paths]})
+        return
+    sm = res.summary
+    typer.echo(f"study '{s.name}': {sm['runs']} runs ({res.ran} now, {res.resumed} resumed, "
+               f"{sm['failed']} failed) in {res.seconds:.1f} s -> {out}/")
+    for g, e in sm["groups"].items():
+        p95 = e["p95"]
+        typer.echo(f"  {g:14s} slack in {100 * (e['slack_fraction'] or 0):.1f} % of runs; "
+                   "p95 RMS error " + ", ".join(
+                       f"{k.split('.')[1]} {1e3 * v:.3f} mm" for k, v in p95.items()
+                       if v is not None and "theta" not in k))
+    rank = sm["sensitivity"]["spearman"]
+    if rank:
+        typer.echo(f"  sensitivity of {sm['sensitivity']['metric']}: " + ", ".join(
+            f"{k} {v:+.2f}" for k, v in list(rank.items())[:5]))
+
+
 def _parser_error(exc: Exception) -> bool:
     """Whether ``exc`` is the command-line parser's own error (Click's ``ClickException``,
     which typer >= 0.29 vendors under its own module: recognised by its interface)."""

@@ -15,12 +15,19 @@ list of ``n`` numbers)::
     name = "my-rig"
     [frame]     width, height
     [platform]  mass, inertia, width, height
-    [cables]    anchors, attachments, stiffness, damping, t_min, t_max (optional)
+    [cables]    anchors, attachments, stiffness, damping, t_min, t_max (optional),
+                breaking_load (optional)
     [winch]     pulley_radius, pulley_inertia, viscous_damping, dry_friction, gear_ratio
     [motor]     resistance, inductance, torque_constant, back_emf_constant, rotor_inertia,
-                torque_limit
-    [driver]    supply_voltage, voltage_drop, pwm_resolution, current_limit
+                torque_limit, rated_speed (optional)
+    [driver]    supply_voltage, voltage_drop, pwm_resolution, current_limit,
+                bridges_parallel (optional)
     [encoder]   counts_per_rev, decoding, location
+
+Optional keys left out are derived, and not written back: ``cables.t_max`` (motor torque limit
+* N / r), ``cables.breaking_load`` (unrated: infinite, the design check reports the cord as not
+rated), ``motor.rated_speed`` (the no-load speed at the bridge's output, (supply - drop) / Ke:
+above it the motor cannot run at all) and ``driver.bridges_parallel`` (1).
 
 A comment on the same line as a value (or full-line comments just above it) is kept as that
 value's note: where it comes from and why. ``cablescaffold rig show --toml`` writes them back.
@@ -118,6 +125,10 @@ SCHEMA: dict[str, dict[str, Field]] = {
             "float", "N", "highest allowed tension (default: motor torque limit * gear / r)",
             per_cable=True, required=False,
         ),
+        "breaking_load": Field(
+            "float", "N", "breaking load of the cord (default: unrated, not checked)",
+            per_cable=True, required=False,
+        ),
     },
     "winch": {
         "pulley_radius": Field("float", "m", "pulley radius r", per_cable=True),
@@ -140,6 +151,9 @@ SCHEMA: dict[str, dict[str, Field]] = {
         "rotor_inertia": Field("float", "kg*m^2", "rotor inertia at the motor shaft",
                                per_cable=True, check="nonneg"),
         "torque_limit": Field("float", "N*m", "torque limit at the motor shaft", per_cable=True),
+        "rated_speed": Field("float", "rad/s", "rated speed at the motor shaft (default: the "
+                             "no-load speed at supply - drop, (supply - drop) / Ke)",
+                             per_cable=True, required=False),
     },
     "driver": {
         "supply_voltage": Field("float", "V", "H-bridge supply voltage", per_cable=True),
@@ -148,6 +162,9 @@ SCHEMA: dict[str, dict[str, Field]] = {
         "pwm_resolution": Field("int", "1", "PWM levels for full duty (255 for 8 bits)",
                                 per_cable=True),
         "current_limit": Field("float", "A", "continuous current rating", per_cable=True),
+        "bridges_parallel": Field("int", "1", "bridges with outputs in parallel per motor "
+                                  "(current_limit is their total; default 1)",
+                                  per_cable=True, check="ge1", required=False),
     },
     "encoder": {
         "counts_per_rev": Field("int", "1", "pulses per revolution of the shaft it sits on",
@@ -214,6 +231,14 @@ class Rig:
     counts_per_rev : ndarray of int, shape (n,)
     decoding : ndarray of int, shape (n,)
     encoder_location : tuple of str, length n
+    breaking_load : ndarray, shape (n,), N
+        Cord breaking load (inf when unrated).
+    rated_speed : ndarray, shape (n,), rad/s, at the motor shaft
+    bridges_parallel : ndarray of int, shape (n,)
+        H-bridges with outputs in parallel per motor (``current_limit`` is their total).
+    defaulted : frozenset of str
+        ``"section.key"`` of the optional values derived because the file leaves them out
+        (not written back by :func:`rig_to_dict`).
     notes : dict
         ``"section.key" -> text``: the source or reasoning of each value, from the file's
         comments.
@@ -256,6 +281,10 @@ class Rig:
     t_max_given: bool = False
     notes: dict = field(default_factory=dict)
     source: str = ""
+    breaking_load: np.ndarray = None
+    rated_speed: np.ndarray = None
+    bridges_parallel: np.ndarray = None
+    defaulted: frozenset = frozenset()
 
     # ---- derived quantities (cheap, computed on access) ----
     @property
@@ -749,6 +778,13 @@ def rig_from_dict(data: dict, source: str = "", notes: dict | None = None) -> Ri
         raise RigError("cables.t_max: must be above cables.t_min for every cable",
                        "cables.t_max")
 
+    defaulted = set()
+    for (sec, key), make in _OPTIONAL_DEFAULTS.items():
+        attr = _ATTR[(sec, key)]
+        if attr not in values:
+            values[attr] = _readonly(make(values))
+            defaulted.add(f"{sec}.{key}")
+
     known_notes = {f"{s}.{k}" for s, fs in SCHEMA.items() for k in fs} | set(TOP_LEVEL)
     kept = {k: v for k, v in (notes or {}).items() if k in known_notes}
     return Rig(
@@ -759,8 +795,19 @@ def rig_from_dict(data: dict, source: str = "", notes: dict | None = None) -> Ri
         t_max_given=t_max_given,
         notes=kept,
         source=source,
+        defaulted=frozenset(defaulted),
         **values,
     )
+
+
+# Optional keys (other than cables.t_max) and how each is derived when the file leaves it out
+# (see the module docstring): (section, key) -> values -> (n,) array.
+_OPTIONAL_DEFAULTS = {
+    ("cables", "breaking_load"): lambda v: np.full(v["stiffness"].shape, np.inf),
+    ("motor", "rated_speed"): lambda v: ((v["supply_voltage"] - v["voltage_drop"])
+                                         / v["back_emf_constant"]),
+    ("driver", "bridges_parallel"): lambda v: np.ones(v["stiffness"].shape, dtype=int),
+}
 
 
 # --------------------------------------------------------------------------------------------
@@ -787,6 +834,8 @@ def rig_to_dict(rig: Rig) -> dict:
         table: dict[str, Any] = {}
         for key, f in fields.items():
             if key == "t_max" and not rig.t_max_given:
+                continue
+            if f"{sec}.{key}" in rig.defaulted:
                 continue
             v = rig.value(sec, key)
             if f.kind == "points":
@@ -839,7 +888,10 @@ def rig_to_toml(rig: Rig) -> str:
         lines.append(f"[{sec}]")
         for key, f in fields.items():
             if key not in d[sec]:
+                # a blank line after it: the loader would take a comment line just above the
+                # next key as that key's note
                 lines.append(f"# {key}: {f.doc} ({f.unit}); omitted, so derived")
+                lines.append("")
                 continue
             note = rig.notes.get(f"{sec}.{key}", "")
             unit = f"[{f.unit}] " if f.unit and f.unit != "1" else ""

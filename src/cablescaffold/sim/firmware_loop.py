@@ -93,7 +93,7 @@ def _adc(currents, r_sense: np.ndarray, vref: np.ndarray) -> np.ndarray:
 
 
 def run_firmware(sc, ref, ctrl, X, l0z, K: int, sub: int, h: float, noise: np.ndarray,
-                 log_X, log_T, log_duty, log_counts) -> tuple[int, int]:
+                 log_X, log_T, log_duty, log_counts, plant_rig=None) -> tuple[int, int]:
     """Run the firmware core in the closed loop over ``K`` control periods; fills the logs as
     :func:`cablescaffold.sim.loop.closed_loop` does.
 
@@ -114,6 +114,8 @@ def run_firmware(sc, ref, ctrl, X, l0z, K: int, sub: int, h: float, noise: np.nd
         Current-measurement noise.
     log_X, log_T, log_duty, log_counts : ndarray
         Signal-major logs, (6 + 3 n, K + 1) and (n, K + 1).
+    plant_rig : Rig, optional
+        The rig the plant simulates (default the scenario's; the core is configured for it).
 
     Returns
     -------
@@ -125,10 +127,11 @@ def run_firmware(sc, ref, ctrl, X, l0z, K: int, sub: int, h: float, noise: np.nd
     FirmwareRunError
         The core refused a request or latched a fault.
     """
-    rig = sc.rig
+    rig = sc.rig  # what the core is configured for
     n = rig.n
     dt = 1.0 / sc.rate
-    plant = Plant(rig, X, l0z, h=h)
+    true_rig = rig if plant_rig is None else plant_rig
+    plant = Plant(true_rig, X, l0z, h=h)
     params = ctrl.params
     if not sc.pwm:  # the firmware's bridges always take whole PWM levels
         params = params._replace(levels=np.asarray(rig.pwm_resolution, float))
@@ -168,7 +171,7 @@ def run_firmware(sc, ref, ctrl, X, l0z, K: int, sub: int, h: float, noise: np.nd
                   omega_max=spec.get("omega_max") or 0.0, alpha_max=spec.get("alpha_max") or 0.0)
     beat = max(1, int(round(HEARTBEAT_PERIOD * sc.rate)))
     S = STATE.view(plant.X, n)
-    cpr = rig.counts_per_radian
+    cpr = true_rig.counts_per_radian  # the encoders are the plant's
     quantize = sc.encoder == "quantized"
     T = plant.tensions
     derivative(plant.X, np.zeros(n), plant.params, np.empty_like(plant.X), T)  # at the start

@@ -33,6 +33,17 @@ from .sensors import sensor_params
 __all__ = ["simulate"]
 
 
+def _resting_tensions(rig, pose, pretension: float) -> np.ndarray:
+    """Least tensions, at least ``pretension`` where possible, holding ``rig`` at ``pose``
+    (the plant's start when it is not the rig the plan assumed)."""
+    from ..model.statics import tensions as distribute
+
+    res = distribute(rig, pose, t_min=np.maximum(rig.t_min, pretension))
+    if not bool(res.feasible):
+        res = distribute(rig, pose)
+    return np.nan_to_num(res.tensions)
+
+
 def simulate(scenario="paper-sim", force: bool = False, progress=None,
              timings: dict | None = None) -> SimulationResult:
     """Run a closed-loop simulation.
@@ -87,8 +98,14 @@ def simulate(scenario="paper-sim", force: bool = False, progress=None,
         status = "forced"
     ctrl = CordController(rig, ref, sc.rate, sc.kp, sc.ki, sc.gain_units,
                           pwm_levels=None if sc.pwm else 0)
-    X0, l0z = initial_state(rig, ref.pose[0], ref.initial_tensions)
-    params = plant_params(rig, l0z)
+    # the plant: the scenario's rig, or the one a robustness study gives it (the controller
+    # and its plan stay designed for `rig`); it starts at rest in its own statics
+    true_rig = rig if sc.plant_rig is None else sc.plant_rig
+    tensions0 = ref.initial_tensions
+    if true_rig is not rig:
+        tensions0 = _resting_tensions(true_rig, ref.pose[0], sc.pretension)
+    X0, l0z = initial_state(true_rig, ref.pose[0], tensions0)
+    params = plant_params(true_rig, l0z)
     dt = 1.0 / sc.rate
     # never a longer step than asked for (rounding to nearest could give up to 1.5x)
     sub = max(1, math.ceil(dt / sc.step * (1.0 - 1e-9)))
@@ -106,7 +123,7 @@ def simulate(scenario="paper-sim", force: bool = False, progress=None,
     log_duty[:, K] = 0.0
     log_counts = np.empty((n, K + 1))
     X = X0.copy()
-    sensors = sensor_params(rig, sc.encoder, sc.current_resolution)
+    sensors = sensor_params(true_rig, sc.encoder, sc.current_resolution)
     if progress is not None:
         progress(0.0)
     stage("setup")
@@ -114,7 +131,7 @@ def simulate(scenario="paper-sim", force: bool = False, progress=None,
         from .firmware_loop import run_firmware
 
         code, kf = run_firmware(sc, ref, ctrl, X, l0z, K, sub, h, noise, log_X, log_T,
-                                log_duty, log_counts)
+                                log_duty, log_counts, plant_rig=true_rig)
     else:
         code, kf = closed_loop(X, params, sensors, ctrl.params, ctrl.tables, ctrl.state, K,
                                sub, h, noise, log_X, log_T, log_duty, log_counts)
@@ -133,11 +150,11 @@ def simulate(scenario="paper-sim", force: bool = False, progress=None,
     vel = log_X[STATE.slice("velocity", n)].T
     q, qd, cur = S.q, S.qd, S.current
     volt = log_duty.T * ctrl.params.vmax
-    pm = rig.gear_ratio * rig.torque_constant * cur * qd
+    pm = true_rig.gear_ratio * true_rig.torque_constant * cur * qd
     pe = volt * cur
     res = SimulationResult(
         t=t, pose=pose, velocity=vel, pose_ref=ref.pose, velocity_ref=ref.velocity,
-        lengths=lengths_and_rates(rig, pose), lengths_ref=ref.lengths, tensions=log_T.T, q=q,
+        lengths=lengths_and_rates(true_rig, pose), lengths_ref=ref.lengths, tensions=log_T.T, q=q,
         qd=qd, voltage=volt, current=cur, duty=log_duty.T, power_mech=pm, power_elec=pe,
         counts=log_counts.T, scenario=sc, status=status, feasibility=verdict.as_dict(),
     )

@@ -229,6 +229,10 @@ class Scenario:
     description: str = _default("description")
     notes: dict = field(default_factory=dict)
     source: str = ""
+    #: the rig the plant simulates when it differs from the one the controller is designed
+    #: for (``rig``: the plan, the feed-forward, the gains' units, the workspace check); None:
+    #: the same rig. A robustness study varies this one.
+    plant_rig: Rig | None = None
 
     def with_(self, **changes) -> Scenario:
         """A copy with some fields changed, validated again.
@@ -240,7 +244,8 @@ class Scenario:
             ``rate``, ``pwm``, ``tension_set``, ``encoder``, ``current_noise``,
             ``current_resolution``, ``seed``, ``step``, ``pretension``, ``duration``, ``name``,
             ``description``), or ``rig`` (a Rig, preset name or rig file) or ``trajectory``
-            (a trajectory table as in the file).
+            (a trajectory table as in the file), or ``plant_rig`` (the rig the plant simulates
+            instead of ``rig``, with as many cables; None: ``rig``).
 
         Returns
         -------
@@ -262,6 +267,12 @@ class Scenario:
             elif k == "rig":
                 rig = load_rig(v)
                 rebuild = True
+            elif k == "plant_rig":
+                plant = None if v is None else load_rig(v)
+                if plant is not None and plant.n != rig.n:
+                    raise ScenarioError(f"plant_rig: has {plant.n} cables, the scenario's rig "
+                                        f"{rig.n}", "plant_rig")
+                vals["plant_rig"] = plant
             elif k == "trajectory":
                 if not isinstance(v, dict):
                     raise ScenarioError(f"trajectory: expected a table, got {V.type_name(v)}",
@@ -293,7 +304,7 @@ class Scenario:
 
 # the table and the dataclass declare the same fields with the same defaults
 assert all(f.name in PARAMS or f.name in ("rig", "trajectory", "trajectory_spec", "notes",
-                                          "source") for f in fields(Scenario))
+                                          "source", "plant_rig") for f in fields(Scenario))
 assert all(any(f.name == k for f in fields(Scenario)) for k in PARAMS)
 
 
