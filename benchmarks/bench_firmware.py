@@ -56,7 +56,7 @@ def memory(elf: Path) -> dict:
 
 
 def scenario(rate: float, decimation: int, seconds: float, encoders: bool = True,
-             move: bool = True):
+             move: bool = True, edges: int = EDGES):
     """Configure, HOME, ARM, MOVE (0.15 m and 0.2 rad: trig in every tick), heartbeats at
     50 Hz, 4 encoders at EDGES pulses/s (alternating directions), STATUS at the end."""
     rig = S.paper_rig(rate_hz=rate, decimation=decimation, jump_limit=30000)
@@ -70,16 +70,17 @@ def scenario(rate: float, decimation: int, seconds: float, encoders: bool = True
     t_run = t + 0.02
     if encoders:
         for k in range(4):
-            n = int(RATES[k] * (seconds - 0.01))
-            s.enc(t_run, k, RATES[k], n if k % 2 == 0 else -n)
+            rk = RATES[k] * edges / EDGES
+            n = int(rk * (seconds - 0.01))
+            s.enc(t_run, k, rk, n if k % 2 == 0 else -n)
     s.heartbeats(t_run, t_run + seconds, every=0.02)
     s.frame(t_run + seconds, "STATUS")
     return s, t_run, t_run + seconds + 0.01
 
 
 def run_profiled(elf, rate, decimation, seconds, encoders=True, move=True, hist=False,
-                 late_symbol=True):
-    s, t0, t1 = scenario(rate, decimation, seconds, encoders, move)
+                 late_symbol=True, edges=EDGES):
+    s, t0, t1 = scenario(rate, decimation, seconds, encoders, move, edges)
     if late_symbol:
         late_addr = S.symbols(elf)["cs_tick_late"][0]
         s.peek(t0, late_addr, 2).peek(t1 - 0.001, late_addr, 2)
@@ -123,9 +124,10 @@ def report(title: str, x: dict, detail: bool) -> None:
               f"({us(int(cli[0][2])):.1f} us), at 0x{int(cli[0][4], 16):04x}")
     st = x["status"]
     if st and not r.resets:
-        print(f"STATUS: state {st['state']}, fault {st['fault']}, encoder_events "
-              f"{st['encoder_events']}, tlm_dropped {st['tlm_dropped']}, "
-              f"rx_dropped {st['rx_dropped']}, tick {st['tick']}")
+        print(f"STATUS: state {st['state']}, fault {st['fault']}, stop_cause "
+              f"{st['stop_cause']}, encoder_events {st['encoder_events']}, tlm_dropped "
+              f"{st['tlm_dropped']}, rx_dropped {st['rx_dropped']}, move_underruns "
+              f"{st['move_underruns']}, tick_late (layer) {st['tick_late']}, tick {st['tick']}")
     tl = [f.fields for _, f in r.frames() if f.name == "TELEMETRY"]
     if x["enc"]:
         print(f"edges merged before their interrupt ran: {len(r.merged)}" + (
@@ -177,10 +179,15 @@ def main() -> None:
             run_profiled(elf, 200.0, 1, 0.6, hist=True),
         "200 Hz, MOVING, encoders still, TELEMETRY every tick":
             run_profiled(elf, 200.0, 1, 0.3, encoders=False),
-        "1 kHz, MOVING, 4 encoders at 25.7k-26k/s, TELEMETRY every tick":
-            run_profiled(elf, 1000.0, 1, 0.3),
-        "1 kHz, configured and disarmed, encoders still, TELEMETRY every tick":
-            run_profiled(elf, 1000.0, 1, 0.2, encoders=False, move=False),
+        # the build carries at most TLM_MAX_HZ = 250 telemetry frames/s: decimation 4
+        "1 kHz, MOVING, 4 encoders at 25.7k-26k/s, TELEMETRY every 4th tick":
+            run_profiled(elf, 1000.0, 4, 0.3),
+        "1 kHz, MOVING, 4 encoders at 2.6k/s (a tenth of full speed), TELEMETRY every 4th tick":
+            run_profiled(elf, 1000.0, 4, 0.3, edges=EDGES // 10),
+        "1 kHz, MOVING, encoders still, TELEMETRY every 4th tick":
+            run_profiled(elf, 1000.0, 4, 0.3, encoders=False),
+        "1 kHz, configured and disarmed, encoders still, TELEMETRY every 4th tick":
+            run_profiled(elf, 1000.0, 4, 0.2, encoders=False, move=False),
     }
     heap = syms.get("__heap_start", (static + 0x200, 0))[0]
     min_sp = min(x["r"].min_sp for x in runs.values())
@@ -224,17 +231,21 @@ def main() -> None:
     ack = P.BY_NAME["ACK"].size + P.OVERHEAD
     for rate in (200, 500, 1000):
         cap = BAUD / 10 / rate
-        out = tlm + ack / P.STREAM_K  # telemetry every tick + an ACK per STREAM_POINTS frame
+        dec = max(1, -(-rate // 250))  # the build's TLM_MAX_HZ = 250
+        out = tlm / dec + ack / P.STREAM_K  # telemetry + an ACK per STREAM_POINTS frame
         inn = sp / P.STREAM_K  # STREAM_POINTS: 3 set points a frame (heartbeats not needed)
         print(f"{rate:5d} Hz: {cap:5.0f} B per tick each way; out {out:5.1f} B/tick "
-              f"(TELEMETRY {tlm} B + ACKs) = {100 * out / cap:3.0f} %; in {inn:5.1f} B/tick "
+              f"(TELEMETRY {tlm} B every {dec} + ACKs) = {100 * out / cap:3.0f} %; "
+              f"in {inn:5.1f} B/tick "
               f"(STREAM_POINTS {sp} B per {P.STREAM_K} ticks) = {100 * inn / cap:3.0f} %")
     r200 = runs["200 Hz, MOVING, 4 encoders at 25.7k-26k/s, TELEMETRY every tick"]["r"]
     rx = r200.isr.get(25, {}).get("mean_excl", 83)
     tx = r200.isr.get(26, {}).get("mean_excl", 69)
-    cpu = (tlm + ack / 3) * 1000 * tx + sp / 3 * 1000 * rx
+    cpu1k = (tlm / 4 + ack / 3) * 1000 * tx + sp / 3 * 1000 * rx
+    cpu200 = ((tlm + ack / 3) * tx + sp / 3 * rx) * 200
     print(f"UART interrupts: {rx:.0f} cycles a byte received, {tx:.0f} a byte sent -> "
-          f"{100 * cpu / 16e6:.0f} % of the CPU at 1 kHz, {100 * cpu / 5 / 16e6:.0f} % at 200 Hz")
+          f"{100 * cpu1k / 16e6:.0f} % of the CPU at 1 kHz (telemetry every 4th tick), "
+          f"{100 * cpu200 / 16e6:.0f} % at 200 Hz (every tick)")
     print(f"500000 baud would give 50 B per 1 kHz tick: TELEMETRY alone ({tlm} B) would not fit; "
           f"hence 1000000 (exact at 16 MHz with U2X, UBRR0 = 1)")
     print(f"(HEARTBEAT, {hb} B, is needed only when nothing else is sent: any good frame "

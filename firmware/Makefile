@@ -18,6 +18,10 @@ BAUD     ?= 1000000
 BUILD    ?= build
 PORT     ?= /dev/ttyACM0
 STALL_MS ?= 300
+# What this layer drives and carries: 8-bit PWM (levels 0..255); telemetry frames per second
+# (rate_hz / decimation) at most, 0: any (firmware/README.md, "UART budget")
+PWM_LEVELS_MAX := 255
+TLM_MAX_HZ ?= 250
 # CORE=real builds firmware/core/*.c; CORE=stub builds avr/stub_core.c. Default: real once the
 # core exists (core/cs_core.c and core/cs_core_impl.h), the stub until then.
 CORE     ?= $(if $(and $(wildcard core/cs_core.c),$(wildcard core/cs_core_impl.h)),real,stub)
@@ -43,10 +47,11 @@ SRCS := $(HAL_SRCS) $(CORE_SRCS)
 HDRS := $(wildcard avr/*.h avr/stub/*.h core/*.h)
 
 # Build id: CRC-32 (cksum) of the sources, headers and options, so equal builds get equal ids.
-BUILD_ID := $(shell cat $(SRCS) $(HDRS) | { cat; echo "$(CORE) $(TICK_HZ) $(BAUD) $(EXTRA)"; } | cksum | cut -d' ' -f1)
+BUILD_ID := $(shell cat $(SRCS) $(HDRS) | { cat; echo "$(CORE) $(TICK_HZ) $(BAUD) $(TLM_MAX_HZ) $(EXTRA)"; } | cksum | cut -d' ' -f1)
 
 CFLAGS := -mmcu=$(MCU) -DF_CPU=$(F_CPU) -DCS_TICK_HZ=$(TICK_HZ) -DCS_BAUD=$(BAUD)UL \
-          -DCS_BUILD_ID=$(BUILD_ID)UL -Os -std=c99 -Wall -Wextra -Werror \
+          -DCS_BUILD_ID=$(BUILD_ID)UL -DCS_PWM_LEVELS_MAX=$(PWM_LEVELS_MAX) \
+          -DCS_TLM_MAX_HZ=$(TLM_MAX_HZ) -Os -std=c99 -Wall -Wextra -Werror \
           -ffunction-sections -fdata-sections -Iavr $(CORE_INC) $(MMCU_FLAGS) $(EXTRA)
 LDFLAGS := -mmcu=$(MCU) -Wl,--gc-sections
 ifneq ($(MMCU_FLAGS),)

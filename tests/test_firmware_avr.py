@@ -442,3 +442,25 @@ def test_layer_ticks_exactly_at_1khz(stub_1k_elf):
     lines = r.tx_bytes().decode().split("\n")
     t0, t1 = (int(line.split()[-1]) for line in lines[:2])
     assert t1 - t0 == 100  # 100 ms apart: 100 ticks
+
+
+def test_refuses_what_the_layer_cannot_drive(elf):
+    """8-bit PWM: CONFIG_CABLE.levels above 255 is NOT_SUPPORTED (field levels); telemetry
+    above the build's 250 frames/s (rate_hz / decimation) likewise at CONFIG_COMMIT."""
+    s = S.ProtoScript()
+    s.frame(0.002, "IDENTIFY")
+    s.frame(0.004, "CONFIG_CABLE", **S.paper_cable(1, levels=256))
+    t = s.configure(0.006, rig=S.paper_rig(rate_hz=1000.0, decimation=1))
+    s.end(t + 0.02)
+    r = S.run(elf, s)
+    ident = last(r, "IDENTIFY_REPLY")
+    assert ident["pwm_levels_max"] == 255 and ident["tlm_max_hz"] == 250
+    errs = [f.fields for _, f in replies(r) if f.name == "ERROR"]
+    names = [f.name for f in P.BY_NAME["CONFIG_CABLE"].fields]
+    cab = [e for e in errs if e["msg_id"] == P.BY_NAME["CONFIG_CABLE"].id]
+    assert cab and cab[0]["code"] == P.ERRORS["NOT_SUPPORTED"]
+    assert names[cab[0]["field"]] == "levels" and cab[0]["cable"] == 1
+    com = [e for e in errs if e["msg_id"] == P.BY_NAME["CONFIG_COMMIT"].id]
+    rig_names = [f.name for f in P.BY_NAME["CONFIG_RIG"].fields]
+    assert com and com[0]["code"] == P.ERRORS["NOT_SUPPORTED"]
+    assert rig_names[com[0]["field"]] == "decimation"

@@ -296,8 +296,9 @@ def test_config_corruption_is_a_fault():
     r = Rig()
     r.arm()
     r.core.core.ctl.active.cable[3].kp = 0.95  # a bit flipped in RAM, say
-    for _ in range(2 * (P.CABLES + 1)):  # one full pass of the periodic check
-        r.core.poll()
+    for _ in range(2 * (P.CABLES + 1)):  # one full pass of the periodic check (a step per
+        r.core.poll()                    # tick: the main loop's cost is bounded per period)
+        r.tick()
     pwm, en = r.tick()
     assert en == 0 and r.state == "FAULT"
     assert r.send("STATUS").fields["fault"] == P.FAULTS["CONFIG_CRC"]
@@ -333,8 +334,10 @@ def test_category_1_stop_ramps_all_cords_together(cause):
     rate = r.cfg["rig"]["rate_hz"]
     cpm = r.cfg["cables"][0]["cpm"]
     r.tick()
+    r.core.poll()  # the main loop between ticks: it computes the next MOVE reference
     ref0 = r.core.ref_counts.astype(float)
     r.tick()
+    r.core.poll()
     v0 = r.core.ref_counts.astype(float) - ref0  # cruise step, counts per tick
     if cause == "STOP":
         r.core.rx(P.encode_frame("STOP", r.seq))
@@ -677,3 +680,48 @@ def test_move_equals_host_plan(name):
     assert err.max() < 0.05, err.max()
     print(f"{name}: {len(c_host)} ticks, max |core - host| = {err.max():.4f} count")
     np.testing.assert_allclose(core.pose, spec["goal"], atol=1e-6)
+
+
+# ---- the layer's interface: rate, counters; the MOVE reference computed by the main loop -----
+
+
+def test_layer_status_and_rate_accessor():
+    r = Rig()
+    assert r.core.rate_hz == int(round(r.cfg["rig"]["rate_hz"]))
+    assert FirmwareCore().rate_hz == 0  # nothing committed
+    r.core.set_layer_status(reset_cause=8, uart_overruns=3, uart_framing=2, uart_rx_full=1,
+                            tick_late=7)
+    st = r.send("STATUS").fields
+    assert (st["reset_cause"], st["uart_overruns"], st["uart_framing"], st["uart_rx_full"],
+            st["tick_late"]) == (8, 3, 2, 1, 7)
+    c = r.core.counters()
+    assert c["tick_late"] == 7 and c["move_underruns"] == 0
+
+
+def test_move_reference_missing_is_an_underrun_and_a_controlled_stop():
+    """The main loop (poll) computes each tick's MOVE reference one tick ahead; a tick that
+    finds none counts an underrun, goes on with the last step and stops (category 1)."""
+    r = Rig(stop_decel=1.0)
+    r.arm()
+    r.move([0.1, 0.6, 0.0], v=0.05, a=0.1)
+    def step():  # the host's heartbeat, the main loop, the tick
+        r.core.rx(P.encode_frame("HEARTBEAT", r.seq))
+        r.seq += 1
+        r.core.poll()
+        r.tick()
+        r.core.tx()
+
+    for _ in range(60):
+        step()
+    assert r.state == "MOVING" and r.core.counters()["move_underruns"] == 0
+    before = r.core.ref_counts.astype(float)
+    r.tick()  # no poll: no reference computed for this tick
+    assert r.core.counters()["move_underruns"] == 1 and r.state == "STOPPING"
+    assert np.all(np.abs(r.core.ref_counts - before) < 50)  # no jump
+    for _ in range(400):
+        step()
+    r.core.poll()
+    assert r.state == "ARMED"
+    st = r.send("STATUS").fields
+    assert st["stop_cause"] == P.STOP_CAUSES["UNDERRUN"] and st["move_underruns"] == 1
+    assert not st["flags"] & 4  # the pose is not trusted after it: HOME again

@@ -13,8 +13,10 @@
  * cs_tick_late, and the next one starts as soon as this one ends.
  *
  * Main loop: sleep (idle) until an interrupt gives it work; drain the RX ring into cs_core_rx,
- * cs_core_poll, move the core's transmit bytes into the TX ring, follow the configured control
- * rate (CONFIG_RIG.rate_hz, applied when a configuration is committed), and feed the watchdog
+ * report the layer's counters (cs_core_set_layer_status), cs_core_poll (which also computes
+ * the next tick's MOVE reference), move the core's transmit bytes into the TX ring, follow the
+ * configured control rate (cs_core_rate_hz: CONFIG_RIG.rate_hz, applied when a configuration
+ * is committed), and feed the watchdog
  * only if a control tick has run since the last feed, so a stalled main loop and a stalled
  * tick both end in a watchdog reset (which boots disarmed with PWM off).
  */
@@ -170,23 +172,22 @@ static void tick_init(void)
     tick_hz = CS_TICK_HZ;
 }
 
-/* The control rate the core is configured for (CONFIG_RIG.rate_hz), 0 while unconfigured.
- * The active configuration is written only by the tick, on a CONFIG_COMMIT that the main loop
- * waits for, so the main loop may read it (the float whole, with interrupts off). */
-static uint16_t core_rate_hz(void)
+/* The layer's counters, for the core's STATUS_REPLY (16-bit values written by interrupts:
+ * each read whole, with interrupts off). */
+static uint16_t read16(volatile uint16_t *p)
 {
-#ifdef CS_CORE_STUB
-    return 0; /* the stub core has no configuration */
-#else
-    float hz = 0.0f;
+    uint16_t v;
     cli();
-    if (core.ctl.configured)
-        hz = core.ctl.active.rig.rate_hz;
+    v = *p;
     sei();
-    if (!(hz >= 10.0f && hz <= 2000.0f))
-        return 0;
-    return (uint16_t)(hz + 0.5f);
-#endif
+    return v;
+}
+
+static void report_layer_status(void)
+{
+    cs_core_set_layer_status(&core, cs_reset_cause, read16(&hal_uart_rx_overrun),
+                             read16(&hal_uart_frame_err), read16(&hal_uart_rx_overflow),
+                             read16(&cs_tick_late));
 }
 
 int main(void)
@@ -230,10 +231,11 @@ int main(void)
 
         while ((n = hal_uart_read(buf, sizeof buf)) > 0)
             cs_core_rx(&core, buf, n);
+        report_layer_status();
         cs_core_poll(&core);
         hal_uart_fill_from_core(&core);
         {
-            uint16_t hz = core_rate_hz();
+            uint16_t hz = cs_core_rate_hz(&core); /* 0 while unconfigured */
             if (hz && hz != tick_hz)
                 tick_set_hz(hz);
         }

@@ -168,3 +168,21 @@ void cs_core_tick(cs_core_t *c, const cs_inputs_t *in, cs_outputs_t *out)
     for (k = 0; k < CS_FW_CABLES; ++k)
         out->pwm[k] = c->pwm[k];
 }
+
+uint16_t cs_core_rate_hz(const cs_core_t *c)
+{
+    (void)c;
+    return 0; /* the stub core has no configuration: the boot rate stays */
+}
+
+void cs_core_set_layer_status(cs_core_t *c, uint8_t reset_cause, uint32_t uart_overruns,
+                              uint32_t uart_framing, uint32_t uart_rx_full,
+                              uint32_t tick_late)
+{
+    (void)c;
+    (void)reset_cause;
+    (void)uart_overruns;
+    (void)uart_framing;
+    (void)uart_rx_full;
+    (void)tick_late;
+}

@@ -8,6 +8,14 @@
  * one-request mailbox and executed by the next tick, which alone changes the state; the
  * following poll sends its ACK or ERROR. So a command takes effect at a tick boundary and
  * the control interrupt never sees a half-applied command.
+ *
+ * The tick's cost (the ATmega2560 has no FPU: a float add ~120 cycles, a multiply ~150, a
+ * division or square root ~500, sinf or cosf ~1800): the work that needs no tick runs in the
+ * main loop. It converts the limits into the units the tick compares in once (CONFIG_COMMIT:
+ * cs_config_derive; HOME: the cord range in counts), computes the MOVE's reference (profile
+ * and float32 IK, sin and cos only when theta changes) one tick ahead into cs_refbuf_t, and
+ * frames the telemetry (start, length, id, CRC) when it sends it. The tick keeps the state
+ * machine, integer safety checks, the PI and the telemetry payload.
  */
 #include <math.h>
 #include <string.h>
@@ -136,6 +144,8 @@ static void send_identify(cs_core_t *c, uint8_t seq)
     m.max_payload = CS_MAX_PAYLOAD;
     m.stream_k = CS_STREAM_K;
     m.queue_points = CS_QUEUE_POINTS;
+    m.pwm_levels_max = CS_PWM_LEVELS_MAX;
+    m.tlm_max_hz = CS_TLM_MAX_HZ;
     cs_encode_identify_reply(p, &m);
     reply(c, CS_MSG_IDENTIFY_REPLY, seq, p, CS_LEN_IDENTIFY_REPLY);
 }
@@ -166,6 +176,12 @@ static void send_status(cs_core_t *c, uint8_t seq, const cs_snapshot_t *s)
     m.underruns = s->underruns;
     m.heartbeat_losses = s->heartbeat_losses;
     m.encoder_events = s->encoder_events;
+    m.move_underruns = s->move_underruns;
+    m.reset_cause = c->layer.reset_cause;
+    m.uart_overruns = c->layer.uart_overruns;
+    m.uart_framing = c->layer.uart_framing;
+    m.uart_rx_full = c->layer.uart_rx_full;
+    m.tick_late = c->layer.tick_late;
     cs_encode_status_reply(p, &m);
     reply(c, CS_MSG_STATUS_REPLY, seq, p, CS_LEN_STATUS_REPLY);
 }
@@ -203,6 +219,12 @@ uint8_t cs_config_validate(const cs_config_t *cfg, uint8_t mask, uint8_t *field,
         *field = 1;
         return CS_ERR_BAD_VALUE;
     }
+    /* telemetry no faster than the layer carries (UART and main loop budget) */
+    if (CS_TLM_MAX_HZ > 0 && cfg->rig.decimation > 0u
+        && cfg->rig.rate_hz > (float)cfg->rig.decimation * (float)CS_TLM_MAX_HZ) {
+        *field = CS_F_CONFIG_RIG_DECIMATION;
+        return CS_ERR_NOT_SUPPORTED;
+    }
     for (i = 0; i < CS_FW_CABLES; i++) {
         const cs_msg_config_cable_t *k = &cfg->cable[i];
         *cable = i;
@@ -219,9 +241,175 @@ uint8_t cs_config_validate(const cs_config_t *cfg, uint8_t mask, uint8_t *field,
             *field = f;
             return CS_ERR_BAD_VALUE;
         }
+        if (k->levels > CS_PWM_LEVELS_MAX) { /* finer than the layer's PWM */
+            *field = CS_F_CONFIG_CABLE_LEVELS;
+            return CS_ERR_NOT_SUPPORTED;
+        }
     }
     *cable = CS_CABLE_NONE;
     return CS_ERR_OK;
+}
+
+/* over-current as the tick tested it: adc * (vref / 1023) / r_sense > i_limit */
+static uint8_t overcurrent_at(const cs_msg_config_cable_t *g, uint16_t adc)
+{
+    float amps = (float)adc * (g->adc_vref / 1023.0f) / g->r_sense;
+    return (uint8_t)(amps > g->i_limit);
+}
+
+void cs_config_derive(const cs_config_t *cfg, cs_derived_t *d)
+{
+    uint8_t i;
+    float hz = cfg->rig.rate_hz;
+    memset(d, 0, sizeof *d);
+    d->rate_hz = hz;
+    d->dt = 1.0f / hz;
+    d->hb_ticks = (uint32_t)((float)cfg->rig.heartbeat_ms * hz / 1000.0f);
+    d->rate_u16 = (hz >= 10.0f && hz <= 2000.0f) ? (uint16_t)(hz + 0.5f) : 0u;
+    for (i = 0; i < CS_FW_CABLES; i++) {
+        const cs_msg_config_cable_t *g = &cfg->cable[i];
+        /* the amps are monotonic in the reading: the largest reading not above the limit,
+         * by bisection (17 evaluations, main loop), is exactly the tick's old float test */
+        uint32_t lo = 0u, hi = 65536u; /* overcurrent_at(lo) is false (0 A), hi: beyond */
+        if (overcurrent_at(g, 0u)) {
+            d->adc_max[i] = 0u; /* cannot happen with i_limit > 0; the tick tests adc > 0 */
+        } else {
+            while (hi - lo > 1u) {
+                uint32_t mid = (lo + hi) / 2u;
+                if (overcurrent_at(g, (uint16_t)mid)) {
+                    hi = mid;
+                } else {
+                    lo = mid;
+                }
+            }
+            d->adc_max[i] = (uint16_t)lo;
+        }
+        d->levels[i] = (float)g->levels;
+        d->inv_cpm[i] = 1.0f / g->cpm;
+    }
+}
+
+static uint8_t derived_equal(const cs_derived_t *a, const cs_derived_t *b)
+{
+    uint8_t i;
+    if (a->dt != b->dt || a->rate_hz != b->rate_hz || a->hb_ticks != b->hb_ticks
+        || a->rate_u16 != b->rate_u16) {
+        return 0;
+    }
+    for (i = 0; i < CS_FW_CABLES; i++) {
+        if (a->levels[i] != b->levels[i] || a->inv_cpm[i] != b->inv_cpm[i]
+            || a->adc_max[i] != b->adc_max[i]) {
+            return 0;
+        }
+    }
+    return 1;
+}
+
+/* the cord is within its range as the tick tested it: l_min <= l_home - d / cpm <= l_max */
+static uint8_t in_range_at(const cs_msg_config_cable_t *g, float l_home, int32_t d)
+{
+    float l = l_home - (float)d / g->cpm;
+    return (uint8_t)(l >= g->l_min && l <= g->l_max);
+}
+
+/* HOME in the main loop: IK lengths, range check, and the cord range in counts from home:
+ * l(d) = l_home - d / cpm falls with d, so the counts in range are an interval [lo, hi]
+ * (d = 0 in it); its ends from the float estimate, corrected by the exact test (a few
+ * steps; bounded) */
+static void prepare_home(const cs_config_t *cfg, cs_home_t *h)
+{
+    float pose[3];
+    uint8_t i, n;
+    pose[0] = h->m.x;
+    pose[1] = h->m.y;
+    pose[2] = h->m.theta;
+    cs_ik(cfg, pose, h->l);
+    h->code = CS_ERR_OK;
+    h->cable = CS_CABLE_NONE;
+    for (i = 0; i < CS_FW_CABLES; i++) {
+        const cs_msg_config_cable_t *g = &cfg->cable[i];
+        float lh = h->l[i];
+        int32_t hi, lo;
+        if (!(lh >= g->l_min && lh <= g->l_max)) {
+            h->code = CS_ERR_RANGE;
+            h->cable = i;
+            continue;
+        }
+        /* |ends| < 2^23 counts: the range's counts are exact in float32 (validated) */
+        hi = (int32_t)floorf((lh - g->l_min) * g->cpm);
+        lo = (int32_t)ceilf((lh - g->l_max) * g->cpm);
+        if (hi < 0) {
+            hi = 0;
+        }
+        if (lo > 0) {
+            lo = 0;
+        }
+        for (n = 0; n < 16u && hi > 0 && !in_range_at(g, lh, hi); n++) {
+            hi--;
+        }
+        for (n = 0; n < 16u && in_range_at(g, lh, hi + 1); n++) {
+            hi++;
+        }
+        for (n = 0; n < 16u && lo < 0 && !in_range_at(g, lh, lo); n++) {
+            lo++;
+        }
+        for (n = 0; n < 16u && in_range_at(g, lh, lo - 1); n++) {
+            lo--;
+        }
+        h->cnt_lo[i] = lo;
+        h->cnt_hi[i] = hi;
+    }
+}
+
+/* the MOVE reference the tick asked for (one per call; the tick takes it at its next run) */
+static void produce_reference(cs_core_t *c)
+{
+    cs_refbuf_t *rb = &c->rb;
+    const cs_ctl_t *k = &c->ctl;
+    uint8_t n = rb->req;
+    float tau, pose[3], l[CS_FW_CABLES];
+    uint8_t i;
+    CS_BARRIER();
+    if (n == rb->done) {
+        return;
+    }
+    tau = rb->tau;
+    CS_BARRIER();
+    if (rb->req != n) {
+        return; /* a tick asked again meanwhile: the next poll takes the newer request */
+    }
+    cs_plan_eval(&k->plan, tau, pose);
+    /* sin, cos and the rotated attachments only when theta changes (the same float32 IK) */
+    if (!c->trig_ok || memcmp(&c->trig_theta, &pose[2], sizeof pose[2]) != 0) {
+        cs_ik_rotate(&k->active, cosf(pose[2]), sinf(pose[2]), c->rot);
+        c->trig_theta = pose[2];
+        c->trig_ok = 1;
+    }
+    cs_ik_rot(&k->active, pose, c->rot, l);
+    for (i = 0; i < CS_FW_CABLES; i++) {
+        rb->ref[i] = (k->l_home[i] - l[i]) * k->active.cable[i].cpm;
+    }
+    for (i = 0; i < 3u; i++) {
+        rb->pose[i] = pose[i];
+    }
+    CS_BARRIER();
+    rb->done = n;
+}
+
+uint16_t cs_core_rate_hz(const cs_core_t *c)
+{
+    return c->main_cfg ? c->main_rate : 0u;
+}
+
+void cs_core_set_layer_status(cs_core_t *c, uint8_t reset_cause, uint32_t uart_overruns,
+                              uint32_t uart_framing, uint32_t uart_rx_full,
+                              uint32_t tick_late)
+{
+    c->layer.reset_cause = reset_cause;
+    c->layer.uart_overruns = uart_overruns;
+    c->layer.uart_framing = uart_framing;
+    c->layer.uart_rx_full = uart_rx_full;
+    c->layer.tick_late = tick_late;
 }
 
 uint32_t cs_config_crc(const cs_config_t *cfg)
@@ -239,14 +427,17 @@ uint32_t cs_config_crc(const cs_config_t *cfg)
 }
 
 /* one step of the periodic check of the active configuration against its CRC (one message
- * per call: bounded main-loop time) */
+ * per control tick: bounded main-loop time however often the main loop runs) */
 static void crc_check_step(cs_core_t *c)
 {
     uint8_t buf[CS_LEN_CONFIG_CABLE];
     const cs_config_t *a = &c->ctl.active;
-    if (!c->main_cfg) {
+    const cs_ctl_t *k = &c->ctl;
+    uint8_t now = (uint8_t)(c->ts.tick & 0xFFu); /* one byte of the tick's counter: atomic */
+    if (!c->main_cfg || now == c->crc_tick) {
         return;
     }
+    c->crc_tick = now;
     if (c->crc_step == 0u) {
         cs_encode_config_rig(buf, &a->rig);
         c->crc_acc = cs_crc32_update(0xFFFFFFFFu, buf, CS_LEN_CONFIG_RIG);
@@ -256,7 +447,8 @@ static void crc_check_step(cs_core_t *c)
     }
     if (++c->crc_step > CS_FW_CABLES) {
         c->crc_step = 0;
-        if ((c->crc_acc ^ 0xFFFFFFFFu) != c->main_crc) {
+        if ((c->crc_acc ^ 0xFFFFFFFFu) != c->main_crc
+            || !derived_equal(&k->drv, &c->main_drv)) {
             c->crc_fault_req = 1;
         }
     }
@@ -305,6 +497,11 @@ static void handle(cs_core_t *c, cs_rx_frame_t *f)
                        m.index < CS_FW_CABLES ? m.index : CS_CABLE_NONE);
             return;
         }
+        if (m.levels > CS_PWM_LEVELS_MAX) { /* finer than the layer's PWM */
+            send_error(c, f->id, f->seq, CS_ERR_NOT_SUPPORTED, CS_F_CONFIG_CABLE_LEVELS,
+                       m.index);
+            return;
+        }
         c->staged.cable[m.index] = m;
         c->staged_mask = (uint8_t)(c->staged_mask | (1u << m.index));
         send_ack(c, f->id, f->seq, ctl->state, 0);
@@ -318,12 +515,16 @@ static void handle(cs_core_t *c, cs_rx_frame_t *f)
             return;
         }
         c->mb.req.crc = cs_config_crc(&c->staged);
+        cs_config_derive(&c->staged, &c->staged_drv);
         post(c, f);
         return;
     }
     case CS_MSG_HOME:
-        cs_decode_home(f->payload, &c->mb.req.home);
-        field = cs_check_home(&c->mb.req.home);
+        cs_decode_home(f->payload, &c->mb.req.home.m);
+        field = cs_check_home(&c->mb.req.home.m);
+        if (field == CS_FIELD_NONE && ctl->configured) {
+            prepare_home(&ctl->active, &c->mb.req.home); /* the tick checks the state */
+        }
         break;
     case CS_MSG_ARM:
         cs_decode_arm(f->payload, &c->mb.req.arm);
@@ -418,7 +619,10 @@ static void finish(cs_core_t *c)
     if (mb->id == CS_MSG_CONFIG_COMMIT) {
         c->main_crc = mb->req.crc;
         c->main_cfg = 1;
+        c->main_drv = c->staged_drv;
+        c->main_rate = c->staged_drv.rate_u16;
         c->crc_step = 0;
+        c->trig_ok = 0; /* new attachments */
         send_ack(c, mb->id, mb->seq, mb->state, c->main_crc);
         return;
     }
@@ -440,6 +644,7 @@ void cs_core_poll(cs_core_t *c)
         c->rxq_head = (uint8_t)((c->rxq_head + 1u) % CS_RX_FRAMES);
         c->rxq_count--;
     }
+    produce_reference(c);
     if (c->mb.flag == CS_MB_FREE) { /* not while a CONFIG_COMMIT may be rewriting it */
         crc_check_step(c);
     }
@@ -455,8 +660,18 @@ size_t cs_core_tx(cs_core_t *c, uint8_t *buf, size_t max)
             if (c->reply_count > 0u) {
                 c->tx_kind = 1;
             } else if (c->tlm_head != c->tlm_tail) {
+                uint8_t *t;
+                uint16_t crc;
                 CS_BARRIER();
                 c->tx_kind = 2;
+                /* the tick wrote the sequence number and the payload: frame it here */
+                t = c->tlm[c->tlm_tail % CS_TLM_SLOTS];
+                t[0] = (uint8_t)CS_FRAME_START;
+                t[1] = (uint8_t)CS_LEN_TELEMETRY;
+                t[3] = (uint8_t)CS_MSG_TELEMETRY;
+                crc = cs_crc16(0xFFFFu, t + 1, (size_t)CS_LEN_TELEMETRY + 3u);
+                t[4u + CS_LEN_TELEMETRY] = (uint8_t)(crc & 0xFFu);
+                t[5u + CS_LEN_TELEMETRY] = (uint8_t)(crc >> 8);
             } else {
                 break;
             }
@@ -520,18 +735,10 @@ static void fault(cs_core_t *c, uint8_t code, uint8_t cable)
     clear_motion(k);
 }
 
-static void ref_from_pose(cs_ctl_t *k)
-{
-    float l[CS_FW_CABLES];
-    uint8_t i;
-    cs_ik(&k->active, k->pose, l);
-    for (i = 0; i < CS_FW_CABLES; i++) {
-        k->ref[i] = (k->l_home[i] - l[i]) * k->active.cable[i].cpm;
-    }
-}
-
 /* category-1 stop: every cord's reference velocity scaled by one factor that falls linearly
- * from 1 to 0, so that the fastest cord decelerates at stop_decel */
+ * from 1 to 0, so that the fastest cord decelerates at stop_decel. A stream's ramp starts in
+ * this tick (f = 1 - df); a MOVE's in the next one: this tick takes the reference the main
+ * loop computed for it (f = 1), the next ones the profile times advanced by f dt. */
 static void start_stop(cs_core_t *c, uint8_t cause, uint8_t to_disarm)
 {
     cs_ctl_t *k = &c->ctl;
@@ -549,34 +756,33 @@ static void start_stop(cs_core_t *c, uint8_t cause, uint8_t to_disarm)
         return;
     }
     for (i = 0; i < CS_FW_CABLES; i++) {
-        float v = k->vel[i] / k->active.cable[i].cpm; /* m per tick */
-        k->stop_vel[i] = k->vel[i];
-        if (fabsf(v) > peak) {
-            peak = fabsf(v);
+        /* the last tick's step (reference() keeps the one before in prev_ref) */
+        float step = k->ref[i] - k->prev_ref[i];
+        float v = fabsf(step * k->drv.inv_cpm[i]); /* m per tick */
+        k->stop_vel[i] = step;
+        if (v > peak) {
+            peak = v;
         }
     }
-    peak /= k->dt; /* m/s */
+    peak *= k->drv.rate_hz; /* m/s */
     k->stop_f = 1.0f;
+    /* the tick's one division, once per stop */
     k->stop_df = peak > 1e-9f ? k->active.rig.stop_decel * k->dt / peak : 1.0f;
-    if (k->source == CS_SRC_MOVE) {
-        /* profile time of the last reference (move_k was advanced past it) */
-        k->tau = k->move_k > 0u ? (float)(k->move_k - 1u) * k->dt : 0.0f;
-    }
     k->state = CS_STATE_STOPPING;
 }
 
-static void activate(cs_core_t *c, const cs_config_t *cfg, uint32_t crc)
+static void activate(cs_core_t *c, const cs_config_t *cfg, const cs_derived_t *d,
+                     uint32_t crc)
 {
     cs_ctl_t *k = &c->ctl;
-    float hb;
     k->active = *cfg;
+    k->drv = *d;
     k->active_crc = crc;
     k->configured = 1;
     k->homed = 0; /* new geometry or counts per metre: home again */
     k->pose_valid = 0;
-    k->dt = 1.0f / cfg->rig.rate_hz;
-    hb = (float)cfg->rig.heartbeat_ms * cfg->rig.rate_hz / 1000.0f;
-    k->hb_ticks = (uint32_t)hb;
+    k->dt = d->dt;
+    k->hb_ticks = d->hb_ticks;
     k->hb_count = 0;
     c->tlm_div = 0;
 }
@@ -594,10 +800,14 @@ uint8_t cs_config_apply(cs_core_t *c, const cs_config_t *cfg, uint8_t *field, ui
     c->staged = *cfg;
     c->staged_mask = MASK_ALL;
     crc = cs_config_crc(cfg);
-    activate(c, cfg, crc);
+    cs_config_derive(cfg, &c->staged_drv);
+    activate(c, cfg, &c->staged_drv, crc);
     c->main_crc = crc;
     c->main_cfg = 1;
+    c->main_drv = c->staged_drv;
+    c->main_rate = c->staged_drv.rate_u16;
     c->crc_step = 0;
+    c->trig_ok = 0;
     return CS_ERR_OK;
 }
 
@@ -673,17 +883,18 @@ static void execute(cs_core_t *c, const cs_inputs_t *in)
         s->underruns = c->ts.underruns;
         s->heartbeat_losses = c->ts.heartbeat_losses;
         s->encoder_events = c->ts.encoder_events;
+        s->move_underruns = c->ts.move_underruns;
         break;
     }
     case CS_MSG_CONFIG_COMMIT:
         if (k->state != CS_STATE_DISARMED) {
             code = CS_ERR_BAD_STATE;
         } else {
-            activate(c, &c->staged, mb->req.crc);
+            activate(c, &c->staged, &c->staged_drv, mb->req.crc);
         }
         break;
     case CS_MSG_HOME: {
-        float l[CS_FW_CABLES];
+        const cs_home_t *h = &mb->req.home; /* prepared by the main loop (prepare_home) */
         if (!k->configured) {
             code = CS_ERR_NOT_CONFIGURED;
             break;
@@ -692,29 +903,20 @@ static void execute(cs_core_t *c, const cs_inputs_t *in)
             code = CS_ERR_BAD_STATE;
             break;
         }
-        {
-            float pose[3];
-            pose[0] = mb->req.home.x;
-            pose[1] = mb->req.home.y;
-            pose[2] = mb->req.home.theta;
-            cs_ik(&k->active, pose, l);
-            for (i = 0; i < CS_FW_CABLES; i++) {
-                if (!(l[i] >= k->active.cable[i].l_min && l[i] <= k->active.cable[i].l_max)) {
-                    code = CS_ERR_RANGE;
-                    mb->cable = i;
-                }
-            }
-            if (code != CS_ERR_OK) {
-                break;
-            }
-            for (i = 0; i < 3u; i++) {
-                k->pose[i] = pose[i];
-            }
+        if (h->code != CS_ERR_OK) {
+            code = h->code;
+            mb->cable = h->cable;
+            break;
         }
+        k->pose[0] = h->m.x;
+        k->pose[1] = h->m.y;
+        k->pose[2] = h->m.theta;
         for (i = 0; i < CS_FW_CABLES; i++) {
-            k->l_home[i] = l[i];
+            k->l_home[i] = h->l[i];
+            k->cnt_lo[i] = h->cnt_lo[i];
+            k->cnt_hi[i] = h->cnt_hi[i];
             k->home_counts[i] = in->counts[i];
-            k->ref[i] = k->prev_ref[i] = k->vel[i] = k->ff[i] = k->integ[i] = 0.0f;
+            k->ref[i] = k->prev_ref[i] = k->ff[i] = k->integ[i] = 0.0f;
         }
         k->homed = 1;
         k->pose_valid = 1;
@@ -742,7 +944,6 @@ static void execute(cs_core_t *c, const cs_inputs_t *in)
                 clear_motion(k);
                 for (i = 0; i < CS_FW_CABLES; i++) {
                     k->prev_ref[i] = k->ref[i];
-                    k->vel[i] = 0.0f;
                 }
                 k->hb_count = 0;
                 k->stop_cause = CS_STOP_NONE;
@@ -767,6 +968,9 @@ static void execute(cs_core_t *c, const cs_inputs_t *in)
             k->plan = mb->req.plan;
             k->source = CS_SRC_MOVE;
             k->move_k = 0;
+            k->move_lost = 0;
+            k->tau = 0.0f; /* the first tick's reference: the start pose, held */
+            k->tau_f = 1.0f;
             for (i = 0; i < CS_FW_CABLES; i++) {
                 k->ff[i] = 0.0f;
             }
@@ -805,27 +1009,99 @@ static void execute(cs_core_t *c, const cs_inputs_t *in)
     mb->state = k->state;
 }
 
+/* the end of a motion or of its stop: hold (ARMED), or power off after a stop that ends
+ * DISARMED (heartbeat lost) */
+static void end_motion(cs_ctl_t *k)
+{
+    uint8_t stopping = (uint8_t)(k->state == CS_STATE_STOPPING);
+    k->source = CS_SRC_NONE;
+    if (stopping && k->stop_to_disarm) {
+        k->state = CS_STATE_DISARMED;
+        clear_motion(k);
+    } else {
+        k->state = CS_STATE_ARMED;
+    }
+}
+
+/* A MOVE's reference in MOVING and STOPPING: this tick takes the one the main loop computed
+ * for the profile time asked for by the previous tick (the first tick holds the start pose,
+ * tau = 0), then asks for the next: tau + dt while MOVING, tau + f dt with the stop factor
+ * f falling by df per tick while STOPPING. Not computed in time (main loop overloaded or
+ * stalled): an underrun, counted; the reference goes on with its last step (times the stop
+ * factor), a category-1 stop starts, and the pose is no longer trusted after the motion
+ * (MOVE answers POSE_UNKNOWN until HOME). Bounded: no float division, no IK here. */
+static void move_reference(cs_core_t *c)
+{
+    cs_ctl_t *k = &c->ctl;
+    cs_refbuf_t *rb = &c->rb;
+    float tau = k->tau;
+    uint8_t i, done;
+    if (k->move_k == 0u) {
+        /* tau = 0: the start pose, which the reference holds already (HOME or the last
+         * MOVE's goal, the same float32 IK) */
+    } else if (rb->done == rb->req) {
+        CS_BARRIER();
+        for (i = 0; i < CS_FW_CABLES; i++) {
+            k->ref[i] = rb->ref[i];
+        }
+        for (i = 0; i < 3u; i++) {
+            k->pose[i] = rb->pose[i];
+        }
+    } else {
+        c->ts.move_underruns++;
+        k->move_lost = 1;
+        if (k->state == CS_STATE_MOVING) {
+            start_stop(c, CS_STOP_UNDERRUN, 0);
+        }
+        for (i = 0; i < CS_FW_CABLES; i++) {
+            k->ref[i] += k->tau_f * k->stop_vel[i];
+        }
+    }
+    if (k->state == CS_STATE_STOPPING) {
+        k->stop_f = k->tau_f; /* the factor of this tick's step */
+    }
+    k->move_k++;
+    done = (uint8_t)(cs_fkey(tau) >= cs_fkey(k->plan.t_total)
+                     || (k->state == CS_STATE_STOPPING && !(cs_fkey(k->stop_f) > 0)));
+    if (done) {
+        if (k->move_lost) {
+            k->pose_valid = 0;
+        }
+        end_motion(k);
+        return;
+    }
+    if (k->state == CS_STATE_STOPPING) {
+        float f = k->stop_f - k->stop_df;
+        if (cs_fkey(f) < 0) {
+            f = 0.0f;
+        }
+        k->tau_f = f;
+        k->tau = tau + f * k->dt;
+    } else {
+        k->tau_f = 1.0f;
+        k->tau = (float)k->move_k * k->dt;
+    }
+    rb->tau = k->tau;
+    CS_BARRIER();
+    rb->req = (uint8_t)(rb->req + 1u);
+}
+
 /* the reference of this tick (ARMED holds it; MOVING follows the MOVE or the queue;
  * STOPPING ramps down) */
 static void reference(cs_core_t *c)
 {
     cs_ctl_t *k = &c->ctl;
     uint32_t now = c->ts.tick;
+    float before[CS_FW_CABLES];
     uint8_t i;
+    memcpy(before, k->ref, sizeof before);
     if (k->state == CS_STATE_ARMED && k->q_count > 0u && (int32_t)(now - k->q_tick) >= 0) {
         k->state = CS_STATE_MOVING;
         k->source = CS_SRC_STREAM;
         k->pose_valid = 0; /* the host's trajectory: the pose is no longer known here */
     }
-    if (k->state == CS_STATE_MOVING && k->source == CS_SRC_MOVE) {
-        float tau = (float)k->move_k * k->dt;
-        cs_plan_eval(&k->plan, tau, k->pose);
-        ref_from_pose(k);
-        k->move_k++;
-        if (tau >= k->plan.t_total) {
-            k->source = CS_SRC_NONE;
-            k->state = CS_STATE_ARMED;
-        }
+    if (k->source == CS_SRC_MOVE) {
+        move_reference(c);
     } else if (k->state == CS_STATE_MOVING && k->source == CS_SRC_STREAM) {
         if (k->q_count == 0u) {
             c->ts.underruns++;
@@ -846,46 +1122,30 @@ static void reference(cs_core_t *c)
             }
         }
     }
-    if (k->state == CS_STATE_STOPPING) {
-        uint8_t done;
+    if (k->state == CS_STATE_STOPPING && k->source != CS_SRC_MOVE) {
         k->stop_f -= k->stop_df;
         if (k->stop_f < 0.0f) {
             k->stop_f = 0.0f;
         }
-        done = (uint8_t)(k->stop_f <= 0.0f);
-        if (k->source == CS_SRC_MOVE) {
-            k->tau += k->stop_f * k->dt;
-            if (k->tau >= k->plan.t_total) {
-                done = 1;
-            }
-            cs_plan_eval(&k->plan, k->tau, k->pose);
-            ref_from_pose(k);
-        } else {
-            for (i = 0; i < CS_FW_CABLES; i++) {
-                k->ref[i] += k->stop_f * k->stop_vel[i];
-            }
+        for (i = 0; i < CS_FW_CABLES; i++) {
+            k->ref[i] += k->stop_f * k->stop_vel[i];
         }
-        if (done) {
-            k->source = CS_SRC_NONE;
-            if (k->stop_to_disarm) {
-                k->state = CS_STATE_DISARMED;
-                clear_motion(k);
-            } else {
-                k->state = CS_STATE_ARMED;
-            }
+        if (k->stop_f <= 0.0f) {
+            end_motion(k);
         }
     }
-    for (i = 0; i < CS_FW_CABLES; i++) { /* this tick's step: the velocity a stop ramps */
-        k->vel[i] = k->ref[i] - k->prev_ref[i];
-        k->prev_ref[i] = k->ref[i];
-    }
+    /* the reference before this tick's: a stop ramps the step ref - prev_ref (computed
+     * only then, not every tick) */
+    memcpy(k->prev_ref, before, sizeof before);
 }
 
+/* the telemetry payload and sequence number into the next slot; cs_core_tx frames it (start,
+ * length, id, CRC) when it starts sending it */
 static void telemetry(cs_core_t *c, const cs_inputs_t *in)
 {
     cs_msg_telemetry_t m;
-    uint8_t p[CS_LEN_TELEMETRY];
     const cs_ctl_t *k = &c->ctl;
+    uint8_t *slot;
     uint8_t i;
     if ((uint8_t)(c->tlm_head - c->tlm_tail) >= CS_TLM_SLOTS) {
         c->ts.tlm_dropped++;
@@ -902,9 +1162,9 @@ static void telemetry(cs_core_t *c, const cs_inputs_t *in)
         m.pwm[i] = k->pwm[i];
         m.adc[i] = in->adc[i];
     }
-    cs_encode_telemetry(p, &m);
-    cs_frame_build(c->tlm[c->tlm_head % CS_TLM_SLOTS], CS_MSG_TELEMETRY, c->tlm_seq, p,
-                   CS_LEN_TELEMETRY);
+    slot = c->tlm[c->tlm_head % CS_TLM_SLOTS];
+    slot[2] = c->tlm_seq;
+    cs_encode_telemetry(slot + 4, &m);
     CS_BARRIER();
     c->tlm_head = (uint8_t)(c->tlm_head + 1u);
     c->tlm_seq++;
@@ -967,36 +1227,37 @@ void cs_core_tick(cs_core_t *c, const cs_inputs_t *in, cs_outputs_t *out)
     if (powered(k->state)) {
         reference(c);
     }
-    /* 5. safety on what was measured, then the controllers */
+    /* 5. safety on what was measured, in the units converted at commit and HOME (integer
+     * compares: ADC counts, counts from home; the following error on the PI's own error),
+     * then the controllers */
     if (k->configured) {
         for (i = 0; i < CS_FW_CABLES; i++) {
-            const cs_msg_config_cable_t *g = &k->active.cable[i];
-            float amps = (float)in->adc[i] * (g->adc_vref / 1023.0f) / g->r_sense;
-            if (amps > g->i_limit) {
+            if (in->adc[i] > k->drv.adc_max[i]) {
                 fault(c, CS_FAULT_OVERCURRENT, i);
             }
         }
     }
     if (powered(k->state)) {
+        float e[CS_FW_CABLES];
         for (i = 0; i < CS_FW_CABLES && powered(k->state); i++) {
-            const cs_msg_config_cable_t *g = &k->active.cable[i];
-            float cnt = (float)since(in->counts[i], k->home_counts[i]);
-            float l = k->l_home[i] - cnt / g->cpm;
-            if (!(l >= g->l_min && l <= g->l_max)) {
+            int32_t d = since(in->counts[i], k->home_counts[i]);
+            e[i] = k->ref[i] - (float)d;
+            if (d < k->cnt_lo[i] || d > k->cnt_hi[i]) {
                 fault(c, CS_FAULT_CORD_RANGE, i);
-            } else if (!(fabsf(k->ref[i] - cnt) <= g->ferr_limit)) {
+            } else if (!(cs_fkey(fabsf(e[i])) <= cs_fkey(k->active.cable[i].ferr_limit))) {
                 fault(c, CS_FAULT_FOLLOWING_ERROR, i);
             }
         }
-    }
-    if (powered(k->state)) {
-        for (i = 0; i < CS_FW_CABLES; i++) {
-            const cs_msg_config_cable_t *g = &k->active.cable[i];
-            float e = k->ref[i] - (float)since(in->counts[i], k->home_counts[i]);
-            k->pwm[i] = cs_pi_step(g->kp, g->ki, (float)g->levels, e, k->ff[i], &k->integ[i]);
+        if (powered(k->state)) {
+            for (i = 0; i < CS_FW_CABLES; i++) {
+                const cs_msg_config_cable_t *g = &k->active.cable[i];
+                k->pwm[i] = cs_pi_step(g->kp, g->ki, k->drv.levels[i], e[i], k->ff[i],
+                                       &k->integ[i]);
+            }
+            k->enable = 1;
         }
-        k->enable = 1;
-    } else {
+    }
+    if (!powered(k->state)) {
         for (i = 0; i < CS_FW_CABLES; i++) {
             k->pwm[i] = 0;
             k->integ[i] = 0.0f;

@@ -10,7 +10,10 @@
  *   cs_core_rx(core, bytes, n)           bytes received from the host, from the main loop
  *   cs_core_tx(core, buf, max)           bytes to send to the host (frames), from the main loop
  *   cs_core_tick(core, in, out)          one control period, from the control interrupt
- *   cs_core_poll(core)                   main-loop work between ticks (parses, answers)
+ *   cs_core_poll(core)                   main-loop work between ticks (parses, answers,
+ *                                        computes the next tick's MOVE reference)
+ *   cs_core_rate_hz(core)                the configured control rate (Hz), 0 when none
+ *   cs_core_set_layer_status(core, ...)  the layer's own counters, for STATUS (main loop)
  *
  * cs_core_tick must run in bounded time and never block; it writes telemetry frames into the
  * core's transmit ring and, when that ring is full, drops the frame and counts it (reported
@@ -35,7 +38,10 @@
 typedef struct {
     int32_t counts[CS_FW_CABLES];      /* encoder counts since boot */
     uint16_t adc[CS_FW_CABLES];        /* current-sense ADC readings, 0..1023 */
-    uint8_t encoder_error[CS_FW_CABLES]; /* impossible quadrature transitions since last tick */
+    uint8_t encoder_error[CS_FW_CABLES]; /* edges the layer could not decode since the last
+                                            tick: a glitch (the AVR layer: A low again when
+                                            the edge is served) or an impossible quadrature
+                                            transition */
 } cs_inputs_t;
 
 /* What the hardware layer applies until the next control period. */
@@ -51,5 +57,17 @@ void cs_core_rx(cs_core_t *core, const uint8_t *bytes, size_t n);
 size_t cs_core_tx(cs_core_t *core, uint8_t *buf, size_t max);
 void cs_core_tick(cs_core_t *core, const cs_inputs_t *in, cs_outputs_t *out);
 void cs_core_poll(cs_core_t *core);
+
+/* The control rate of the active configuration (CONFIG_RIG.rate_hz rounded to Hz), 0 while
+ * none is active: the layer sets its tick timer to it. Main loop; no locking needed (the
+ * main loop's own copy, updated when it answers a CONFIG_COMMIT). */
+uint16_t cs_core_rate_hz(const cs_core_t *core);
+
+/* The layer's counters for STATUS_REPLY: reset cause (AVR: MCUSR at boot), bytes the UART
+ * hardware dropped (overrun), framing errors, bytes dropped with the receive ring full, late
+ * control ticks. Main loop, any time (e.g. before cs_core_poll). */
+void cs_core_set_layer_status(cs_core_t *core, uint8_t reset_cause, uint32_t uart_overruns,
+                              uint32_t uart_framing, uint32_t uart_rx_full,
+                              uint32_t tick_late);
 
 #endif /* CS_CORE_H */

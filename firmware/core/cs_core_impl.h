@@ -9,10 +9,16 @@
  *   - handed over: the mailbox (one request at a time, flag CS_MB_POSTED written by the main
  *     loop after the request, CS_MB_DONE by the tick after the result, each store after a
  *     compiler barrier), the telemetry ring (head written by tick, tail by the main loop;
- *     8-bit indices, atomic on the AVR), and three 8-bit request flags (estop, crc fault,
- *     frames seen for the heartbeat).
- * The active configuration is written only by the tick when it executes a CONFIG_COMMIT that
- * the main loop posted (and waits for), so the main loop may read it at any other time.
+ *     8-bit indices, atomic on the AVR; the tick writes a slot's sequence number and payload,
+ *     the main loop its start, length, id and CRC when it starts sending it), the MOVE
+ *     reference buffer (cs_refbuf_t: request number written by the tick after the profile
+ *     time, done number by the main loop after the reference), and three 8-bit request flags
+ *     (estop, crc fault, frames seen for the heartbeat).
+ * The active configuration (and its derived limits) is written only by the tick when it
+ * executes a CONFIG_COMMIT that the main loop posted (and waits for), so the main loop may read
+ * it at any other time; likewise the plan and l_home, written by the tick at MOVE and HOME
+ * (a reference the main loop computes across such a change is numbered with the older request
+ * and never used).
  */
 #ifndef CS_CORE_IMPL_H
 #define CS_CORE_IMPL_H
@@ -30,6 +36,19 @@
 #define CS_TLM_SLOTS 4u    /* telemetry frames waiting for cs_core_tx (power of two) */
 #define CS_TLM_FRAME (CS_LEN_TELEMETRY + CS_FRAME_OVERHEAD)
 
+/* Build limits of the hardware layer (the AVR Makefile passes them): the largest PWM resolution
+ * (CONFIG_CABLE.levels) its timers drive, and the largest telemetry rate (rate_hz / decimation)
+ * its UART and main loop carry, 0: any. The host build takes the protocol's range. */
+#ifndef CS_PWM_LEVELS_MAX
+#define CS_PWM_LEVELS_MAX 32767
+#endif
+#ifndef CS_TLM_MAX_HZ
+#define CS_TLM_MAX_HZ 0
+#endif
+#if CS_PWM_LEVELS_MAX < 1 || CS_PWM_LEVELS_MAX > 32767
+#error "CS_PWM_LEVELS_MAX must be 1..32767"
+#endif
+
 #if defined(__GNUC__)
 #define CS_BARRIER() __asm__ __volatile__("" ::: "memory")
 #else
@@ -41,6 +60,45 @@ typedef struct {
     cs_msg_config_rig_t rig;
     cs_msg_config_cable_t cable[CS_FW_CABLES];
 } cs_config_t;
+
+/* What the tick compares in, converted from the configuration once, in the main loop, when a
+ * CONFIG_COMMIT is handled (cs_config_derive): no division and no unit conversion per tick. */
+typedef struct {
+    float dt;                         /* 1 / rate_hz, s */
+    float rate_hz;
+    float levels[CS_FW_CABLES];       /* CONFIG_CABLE.levels as float */
+    float inv_cpm[CS_FW_CABLES];      /* 1 / cpm, m per count */
+    uint32_t hb_ticks;                /* heartbeat timeout, ticks */
+    uint16_t adc_max[CS_FW_CABLES];   /* largest ADC reading within i_limit (over-current
+                                         when above), exactly the float test it replaces */
+    uint16_t rate_u16;                /* rate_hz rounded (the layer's timer), 0: out of range */
+} cs_derived_t;
+
+/* HOME as the main loop prepares it: the IK lengths at the pose and the cord-length range in
+ * counts from home (exactly the float test l_min <= l_home - counts / cpm <= l_max) */
+typedef struct {
+    cs_msg_home_t m;
+    float l[CS_FW_CABLES];
+    int32_t cnt_lo[CS_FW_CABLES], cnt_hi[CS_FW_CABLES];
+    uint8_t code, cable;              /* CS_ERR_RANGE and its cable, or CS_ERR_OK */
+} cs_home_t;
+
+/* The MOVE's reference, computed by the main loop one tick ahead (cs_core_poll) for the
+ * profile time the tick asked for; the tick takes it when `done` equals `req`, else it counts
+ * an underrun and stops (category 1). */
+typedef struct {
+    volatile uint8_t req;         /* tick: number of the last request (after tau) */
+    volatile uint8_t done;        /* main loop: number of the request computed (after ref) */
+    float tau;                    /* tick: profile time asked for */
+    float ref[CS_FW_CABLES];      /* main loop: reference at tau, counts from home */
+    float pose[3];                /* main loop: pose at tau */
+} cs_refbuf_t;
+
+/* the hardware layer's own counters, as it last reported them (cs_core_set_layer_status) */
+typedef struct {
+    uint32_t uart_overruns, uart_framing, uart_rx_full, tick_late;
+    uint8_t reset_cause;
+} cs_layer_t;
 
 /* a planned MOVE: a straight line in (x, y) with theta carried by the same normalised
  * trapezoid (trajectory/shapes.py LineTrajectory), or a rotation in place */
@@ -66,7 +124,7 @@ typedef struct {
     uint8_t state, fault, fault_cable, stop_cause, flags, queue;
     uint16_t latched;
     uint32_t tick;
-    uint32_t tlm_dropped, underruns, heartbeat_losses, encoder_events;
+    uint32_t tlm_dropped, underruns, heartbeat_losses, encoder_events, move_underruns;
 } cs_snapshot_t;
 
 #define CS_MB_FREE 0u
@@ -77,7 +135,7 @@ typedef struct {
     volatile uint8_t flag;
     uint8_t id, seq;
     union {
-        cs_msg_home_t home;
+        cs_home_t home;
         cs_msg_arm_t arm;
         cs_plan_t plan;
         cs_msg_stream_points_t stream;
@@ -97,8 +155,10 @@ typedef struct { /* written by the tick only */
     uint8_t have_counts;     /* last_counts valid */
     uint8_t stop_to_disarm;  /* the ramp ends DISARMED (heartbeat lost) */
     uint8_t stream_end;      /* the last popped point ended the stream */
+    uint8_t move_lost;       /* a MOVE reference came late: the pose is not trusted after */
     uint32_t active_crc;
     cs_config_t active;
+    cs_derived_t drv;        /* the active configuration in the tick's units */
     float dt;                /* 1 / rate */
     uint32_t hb_ticks;       /* heartbeat timeout, ticks */
     uint32_t hb_count;       /* ticks since the last frame */
@@ -106,17 +166,18 @@ typedef struct { /* written by the tick only */
     /* geometry and reference */
     float l_home[CS_FW_CABLES];     /* IK lengths at HOME */
     int32_t home_counts[CS_FW_CABLES];
+    int32_t cnt_lo[CS_FW_CABLES], cnt_hi[CS_FW_CABLES]; /* cord range, counts from home */
     int32_t last_counts[CS_FW_CABLES];
     float pose[3];                  /* reference pose (when pose_valid) */
     float ref[CS_FW_CABLES];        /* reference, counts from home */
-    float prev_ref[CS_FW_CABLES];   /* reference of the previous tick */
-    float vel[CS_FW_CABLES];        /* reference step of the last tick, counts */
+    float prev_ref[CS_FW_CABLES];   /* reference of the previous tick (its step: a stop) */
     float ff[CS_FW_CABLES];         /* feed-forward, levels */
     float integ[CS_FW_CABLES];      /* sum of the count errors */
     /* MOVE */
     cs_plan_t plan;
     uint32_t move_k;                /* ticks since the MOVE started */
-    float tau;                      /* profile time while stopping */
+    float tau;                      /* profile time of the reference asked for the next tick */
+    float tau_f;                    /* and its stop factor (1 while MOVING) */
     /* category-1 stop */
     float stop_f, stop_df;
     float stop_vel[CS_FW_CABLES];   /* counts per tick at the stop's start (streams) */
@@ -141,6 +202,7 @@ typedef struct { /* written by the main loop only */
 typedef struct { /* written by the tick only */
     uint32_t tick;
     uint32_t tlm_dropped, underruns, heartbeat_losses, encoder_events;
+    uint32_t move_underruns;
 } cs_stats_tick_t;
 
 typedef struct {
@@ -165,14 +227,23 @@ struct cs_core {
     uint8_t reply_head, reply_count;
     uint8_t tx_kind, tx_pos;            /* frame being sent: 0 none, 1 reply, 2 telemetry */
     cs_config_t staged;
+    cs_derived_t staged_drv;            /* derived from staged at CONFIG_COMMIT */
     uint8_t staged_mask;                /* bit i: cable i staged; bit 7: rig staged */
     uint32_t main_crc;                  /* CRC-32 of the active configuration (main's copy) */
     uint8_t main_cfg;                   /* a configuration is active (main's copy) */
+    uint16_t main_rate;                 /* its rate_hz rounded (cs_core_rate_hz) */
+    cs_derived_t main_drv;              /* its derived limits (main's copy, for the check) */
     uint8_t crc_step;                   /* periodic check of the active configuration */
     uint32_t crc_acc;
+    uint8_t crc_tick;                   /* low byte of the tick of the last check step */
+    uint8_t trig_ok;                    /* R(trig_theta) c_i cached (MOVE reference) */
+    float trig_theta;
+    float rot[CS_FW_CABLES][2];
+    cs_layer_t layer;
     cs_stats_main_t ms;
     /* handed over */
     cs_mailbox_t mb;
+    cs_refbuf_t rb;
     volatile uint8_t rx_alive;          /* good frames seen, mod 256 (heartbeat) */
     volatile uint8_t estop_req;
     volatile uint8_t crc_fault_req;

@@ -23,16 +23,38 @@ void cs_core_deliver(cs_core_t *c, const uint8_t *body); /* body: len seq id pay
 uint8_t cs_config_validate(const cs_config_t *cfg, uint8_t mask, uint8_t *field,
                            uint8_t *cable);
 uint32_t cs_config_crc(const cs_config_t *cfg);
+/* the tick's units of a (validated) configuration */
+void cs_config_derive(const cs_config_t *cfg, cs_derived_t *d);
 /* commit a configuration directly (host build's configure(): the same checks and effect as
  * CONFIG_COMMIT in DISARMED); returns an error code */
 uint8_t cs_config_apply(cs_core_t *c, const cs_config_t *cfg, uint8_t *field, uint8_t *cable);
 
 /* kinematics, reference and control, single precision */
 void cs_ik(const cs_config_t *cfg, const float pose[3], float l[CS_FW_CABLES]);
+/* the same with cos and sin of pose[2] given (c, s): cs_ik(cfg, pose, l) is
+ * cs_ik_cs(cfg, pose, cosf(pose[2]), sinf(pose[2]), l) */
+void cs_ik_cs(const cs_config_t *cfg, const float pose[3], float c, float s,
+              float l[CS_FW_CABLES]);
+/* the attachments rotated by theta (cos c, sin s): R(theta) c_i */
+void cs_ik_rotate(const cs_config_t *cfg, float c, float s, float rot[CS_FW_CABLES][2]);
+/* the IK with them: cs_ik_cs(cfg, pose, c, s, l) is cs_ik_rotate then cs_ik_rot */
+void cs_ik_rot(const cs_config_t *cfg, const float pose[3],
+               float rot[CS_FW_CABLES][2], float l[CS_FW_CABLES]); /* rot: read only */
 uint8_t cs_plan_move(const cs_config_t *cfg, const float p0[3], const cs_msg_move_t *m,
                      cs_plan_t *plan, uint8_t *field);
 void cs_plan_eval(const cs_plan_t *plan, float tau, float pose[3]);
 int16_t cs_round_half_even(float u);
 int16_t cs_pi_step(float kp, float ki, float levels, float e, float ff, float *integ);
+
+/* Order of non-NaN floats as signed integers (sign-magnitude to two's complement; -0 and +0
+ * equal): a compare in a few instructions instead of a soft-float call on the AVR, exactly
+ * the float comparison for non-NaN values (a NaN with its sign bit clear orders above every
+ * number, with it set below). */
+static inline int32_t cs_fkey(float x)
+{
+    uint32_t u;
+    memcpy(&u, &x, sizeof u);
+    return (u & 0x80000000u) ? -(int32_t)(u & 0x7FFFFFFFu) : (int32_t)u;
+}
 
 #endif /* CS_INTERNAL_H */

@@ -7,15 +7,35 @@
 /* l_i = |anchor_i - (p + R(theta) c_i)| (docs/conventions.md) */
 void cs_ik(const cs_config_t *cfg, const float pose[3], float l[CS_FW_CABLES])
 {
-    float c = cosf(pose[2]);
-    float s = sinf(pose[2]);
+    cs_ik_cs(cfg, pose, cosf(pose[2]), sinf(pose[2]), l);
+}
+
+void cs_ik_cs(const cs_config_t *cfg, const float pose[3], float c, float s,
+              float l[CS_FW_CABLES])
+{
+    float rot[CS_FW_CABLES][2];
+    cs_ik_rotate(cfg, c, s, rot);
+    cs_ik_rot(cfg, pose, rot, l);
+}
+
+void cs_ik_rotate(const cs_config_t *cfg, float c, float s, float rot[CS_FW_CABLES][2])
+{
     uint8_t i;
     for (i = 0; i < CS_FW_CABLES; i++) {
         const cs_msg_config_cable_t *k = &cfg->cable[i];
-        float ox = c * k->attach[0] - s * k->attach[1];
-        float oy = s * k->attach[0] + c * k->attach[1];
-        float dx = k->anchor[0] - (pose[0] + ox);
-        float dy = k->anchor[1] - (pose[1] + oy);
+        rot[i][0] = c * k->attach[0] - s * k->attach[1];
+        rot[i][1] = s * k->attach[0] + c * k->attach[1];
+    }
+}
+
+void cs_ik_rot(const cs_config_t *cfg, const float pose[3],
+               float rot[CS_FW_CABLES][2], float l[CS_FW_CABLES])
+{
+    uint8_t i;
+    for (i = 0; i < CS_FW_CABLES; i++) {
+        const cs_msg_config_cable_t *k = &cfg->cable[i];
+        float dx = k->anchor[0] - (pose[0] + rot[i][0]);
+        float dy = k->anchor[1] - (pose[1] + rot[i][1]);
         l[i] = sqrtf(dx * dx + dy * dy);
     }
 }
@@ -158,34 +178,49 @@ void cs_plan_eval(const cs_plan_t *p, float tau, float pose[3])
     pose[2] = p->p0[2] + s * p->slope;
 }
 
-/* nearest integer, halves to even (numpy's rint); |u| <= 32767 */
+/* nearest integer, halves to even (numpy's rint); |u| <= 32767. lrintf rounds in the current
+ * rounding mode, round-to-nearest-even by default (C99; avr-libc's lrint rounds halves to
+ * even too): one library call instead of floorf, a subtraction and two compares. */
 int16_t cs_round_half_even(float u)
 {
-    float fl = floorf(u);
-    float d = u - fl; /* exact for |u| < 2^23 */
-    int32_t i = (int32_t)fl;
-    if (d > 0.5f || (d == 0.5f && (i % 2) != 0)) {
-        i++;
-    }
-    return (int16_t)i;
+    return (int16_t)lrintf(u);
 }
 
 /* The paper's PI in PWM levels per count, the law of control/controller.py (mode 0):
  * u_try = kp e + ki (integ + e) + ff; integrate unless that pushes further into saturation
  * (conditional integration); u = kp e + ki integ + ff, clamped to +-levels, rounded to a
- * level. e = reference counts - counts (positive: cord too long, wind in). */
+ * level. e = reference counts - counts (positive: cord too long, wind in).
+ * Evaluated with the fewest soft-float operations and the same result bit for bit: kp e once;
+ * when it integrates, u is u_try (the same expression with the new integ); ff added only when
+ * non-zero (x + 0 = x; the sign of a zero does not survive the rounding); the compares on
+ * the floats' bits (cs_fkey). */
 int16_t cs_pi_step(float kp, float ki, float levels, float e, float ff, float *integ)
 {
-    float u_try = kp * e + ki * (*integ + e) + ff;
-    float u;
-    if (!((u_try > levels && e > 0.0f) || (u_try < -levels && e < 0.0f))) {
-        *integ += e;
+    float pe = kp * e;
+    float ie = *integ + e;
+    float u = pe + ki * ie;
+    uint32_t ffb;
+    int32_t ke = cs_fkey(e);
+    int32_t kl = cs_fkey(levels);
+    int32_t ku;
+    memcpy(&ffb, &ff, sizeof ffb);
+    if ((ffb << 1) != 0u) {
+        u = u + ff;
     }
-    u = kp * e + ki * *integ + ff;
-    if (u > levels) {
+    ku = cs_fkey(u);
+    if (!((ku > kl && ke > 0) || (ku < -kl && ke < 0))) {
+        *integ = ie;
+    } else {
+        u = pe + ki * *integ;
+        if ((ffb << 1) != 0u) {
+            u = u + ff;
+        }
+        ku = cs_fkey(u);
+    }
+    if (ku > kl) {
         u = levels;
-    } else if (u < -levels) {
+    } else if (ku < -kl) {
         u = -levels;
     }
-    return cs_round_half_even(u);
+    return (int16_t)lrintf(u);
 }

@@ -11,32 +11,43 @@
 
 #include "cs_internal.h"
 
+/* CRC-16/CCITT-FALSE a byte at a time without a table: the 8 steps of the bitwise algorithm
+ * folded into shifts and xors (x = top byte ^ data; x ^= x >> 4; crc = crc << 8 ^ x << 12 ^
+ * x << 5 ^ x), written on bytes so that an 8-bit CPU needs no 16-bit shifts: about 20 AVR
+ * cycles a byte (the bitwise loop: ~100). */
 uint16_t cs_crc16(uint16_t crc, const uint8_t *p, size_t n)
 {
+    uint8_t hi = (uint8_t)(crc >> 8), lo = (uint8_t)(crc & 0xFFu);
     size_t i;
-    uint8_t k;
     for (i = 0; i < n; i++) {
-        crc = (uint16_t)(crc ^ ((uint16_t)p[i] << 8));
-        for (k = 0; k < 8u; k++) {
-            if (crc & 0x8000u) {
-                crc = (uint16_t)((uint16_t)(crc << 1) ^ 0x1021u);
-            } else {
-                crc = (uint16_t)(crc << 1);
-            }
-        }
+        uint8_t x = (uint8_t)(hi ^ p[i]);
+        x = (uint8_t)(x ^ (x >> 4));
+        hi = (uint8_t)(lo ^ (uint8_t)(x << 4) ^ (uint8_t)(x >> 3));
+        lo = (uint8_t)((uint8_t)(x << 5) ^ x);
     }
-    return crc;
+    return (uint16_t)(((uint16_t)hi << 8) | lo);
 }
+
+/* CRC-32 (IEEE, reflected 0xEDB88320) a byte at a time: the 256-entry table's entry for a
+ * byte is the xor of the entries of its two nibbles (the CRC is linear), so two 16-entry
+ * tables (128 bytes) replace it, and the only shift is by whole bytes. */
+static const uint32_t crc32_lo[16] = { /* T[n] */
+    0x00000000u, 0x77073096u, 0xEE0E612Cu, 0x990951BAu, 0x076DC419u, 0x706AF48Fu,
+    0xE963A535u, 0x9E6495A3u, 0x0EDB8832u, 0x79DCB8A4u, 0xE0D5E91Eu, 0x97D2D988u,
+    0x09B64C2Bu, 0x7EB17CBDu, 0xE7B82D07u, 0x90BF1D91u,
+};
+static const uint32_t crc32_hi[16] = { /* T[n << 4] */
+    0x00000000u, 0x1DB71064u, 0x3B6E20C8u, 0x26D930ACu, 0x76DC4190u, 0x6B6B51F4u,
+    0x4DB26158u, 0x5005713Cu, 0xEDB88320u, 0xF00F9344u, 0xD6D6A3E8u, 0xCB61B38Cu,
+    0x9B64C2B0u, 0x86D3D2D4u, 0xA00AE278u, 0xBDBDF21Cu,
+};
 
 uint32_t cs_crc32_update(uint32_t crc, const uint8_t *p, size_t n)
 {
     size_t i;
-    uint8_t k;
     for (i = 0; i < n; i++) {
-        crc ^= p[i];
-        for (k = 0; k < 8u; k++) {
-            crc = (crc & 1u) ? ((crc >> 1) ^ 0xEDB88320u) : (crc >> 1);
-        }
+        uint8_t x = (uint8_t)((uint8_t)(crc & 0xFFu) ^ p[i]);
+        crc = (crc >> 8) ^ crc32_lo[x & 0x0Fu] ^ crc32_hi[x >> 4];
     }
     return crc;
 }

@@ -89,13 +89,58 @@
 #define CS_MSG_ACK 0x80u
 #define CS_LEN_ACK 6u
 #define CS_MSG_IDENTIFY_REPLY 0x81u
-#define CS_LEN_IDENTIFY_REPLY 17u
+#define CS_LEN_IDENTIFY_REPLY 21u
 #define CS_MSG_STATUS_REPLY 0x82u
-#define CS_LEN_STATUS_REPLY 68u
+#define CS_LEN_STATUS_REPLY 89u
 #define CS_MSG_ERROR 0x83u
 #define CS_LEN_ERROR 5u
 #define CS_MSG_TELEMETRY 0x84u
 #define CS_LEN_TELEMETRY 55u
+
+/* index of each host -> firmware field in its message (ERROR.field) */
+#define CS_F_CONFIG_RIG_RATE_HZ 0u
+#define CS_F_CONFIG_RIG_HEARTBEAT_MS 1u
+#define CS_F_CONFIG_RIG_DECIMATION 2u
+#define CS_F_CONFIG_RIG_STOP_DECEL 3u
+#define CS_F_CONFIG_RIG_JUMP_LIMIT 4u
+#define CS_F_CONFIG_RIG_CABLES 5u
+#define CS_F_CONFIG_RIG_V_LIMIT 6u
+#define CS_F_CONFIG_RIG_A_LIMIT 7u
+#define CS_F_CONFIG_RIG_OMEGA_LIMIT 8u
+#define CS_F_CONFIG_RIG_ALPHA_LIMIT 9u
+#define CS_F_CONFIG_CABLE_INDEX 0u
+#define CS_F_CONFIG_CABLE_ANCHOR 1u
+#define CS_F_CONFIG_CABLE_ATTACH 2u
+#define CS_F_CONFIG_CABLE_CPM 3u
+#define CS_F_CONFIG_CABLE_KP 4u
+#define CS_F_CONFIG_CABLE_KI 5u
+#define CS_F_CONFIG_CABLE_LEVELS 6u
+#define CS_F_CONFIG_CABLE_VMAX 7u
+#define CS_F_CONFIG_CABLE_L_MIN 8u
+#define CS_F_CONFIG_CABLE_L_MAX 9u
+#define CS_F_CONFIG_CABLE_FERR_LIMIT 10u
+#define CS_F_CONFIG_CABLE_I_LIMIT 11u
+#define CS_F_CONFIG_CABLE_R_SENSE 12u
+#define CS_F_CONFIG_CABLE_ADC_VREF 13u
+#define CS_F_CONFIG_CABLE_KPI 14u
+#define CS_F_CONFIG_CABLE_KII 15u
+#define CS_F_HOME_X 0u
+#define CS_F_HOME_Y 1u
+#define CS_F_HOME_THETA 2u
+#define CS_F_ARM_CONFIG_CRC 0u
+#define CS_F_MOVE_X 0u
+#define CS_F_MOVE_Y 1u
+#define CS_F_MOVE_THETA 2u
+#define CS_F_MOVE_V_MAX 3u
+#define CS_F_MOVE_A_MAX 4u
+#define CS_F_MOVE_OMEGA_MAX 5u
+#define CS_F_MOVE_ALPHA_MAX 6u
+#define CS_F_STREAM_POINTS_START_TICK 0u
+#define CS_F_STREAM_POINTS_COUNT 1u
+#define CS_F_STREAM_POINTS_FLAGS 2u
+#define CS_F_STREAM_POINTS_REF 3u
+#define CS_F_STREAM_POINTS_FF 4u
+#define CS_F_STREAM_POINTS_MODE 5u
 
 /* payload size of a host -> firmware message, -1 if the id is not one */
 static inline int cs_h2m_len(uint8_t id)
@@ -190,6 +235,8 @@ typedef struct { /* IDENTIFY_REPLY (0x81) */
     uint8_t max_payload; /* */
     uint8_t stream_k; /* */
     uint8_t queue_points; /* */
+    uint16_t pwm_levels_max; /* 1 largest CONFIG_CABLE.levels this build drives */
+    uint16_t tlm_max_hz; /* Hz largest telemetry rate (rate_hz / decimation) this build accepts, 0: any */
 } cs_msg_identify_reply_t;
 typedef struct { /* STATUS_REPLY (0x82) */
     uint8_t state; /* */
@@ -214,6 +261,12 @@ typedef struct { /* STATUS_REPLY (0x82) */
     uint32_t underruns; /* */
     uint32_t heartbeat_losses; /* */
     uint32_t encoder_events; /* 1 encoder errors and count jumps (any state) */
+    uint32_t move_underruns; /* 1 MOVE reference not computed in time by the main loop (controlled stop) */
+    uint8_t reset_cause; /* 1 the layer's reset cause (AVR MCUSR: 1 power-on, 2 external, 4 brown-out, 8 watchdog) */
+    uint32_t uart_overruns; /* 1 bytes the UART hardware dropped (layer) */
+    uint32_t uart_framing; /* 1 bytes received with a framing error (layer) */
+    uint32_t uart_rx_full; /* 1 bytes dropped: the layer's receive ring was full */
+    uint32_t tick_late; /* 1 control ticks that started a period or more late (layer) */
 } cs_msg_status_reply_t;
 typedef struct { /* ERROR (0x83) */
     uint8_t msg_id; /* 1 id of the request */
@@ -484,6 +537,8 @@ static inline void cs_decode_identify_reply(const uint8_t *p, cs_msg_identify_re
     m->max_payload = cs_get_u8(p + 14);
     m->stream_k = cs_get_u8(p + 15);
     m->queue_points = cs_get_u8(p + 16);
+    m->pwm_levels_max = cs_get_u16(p + 17);
+    m->tlm_max_hz = cs_get_u16(p + 19);
 }
 static inline void cs_encode_identify_reply(uint8_t *p, const cs_msg_identify_reply_t *m)
 {
@@ -496,6 +551,8 @@ static inline void cs_encode_identify_reply(uint8_t *p, const cs_msg_identify_re
     cs_put_u8(p + 14, m->max_payload);
     cs_put_u8(p + 15, m->stream_k);
     cs_put_u8(p + 16, m->queue_points);
+    cs_put_u16(p + 17, m->pwm_levels_max);
+    cs_put_u16(p + 19, m->tlm_max_hz);
 }
 
 static inline void cs_decode_status_reply(const uint8_t *p, cs_msg_status_reply_t *m)
@@ -522,6 +579,12 @@ static inline void cs_decode_status_reply(const uint8_t *p, cs_msg_status_reply_
     m->underruns = cs_get_u32(p + 56);
     m->heartbeat_losses = cs_get_u32(p + 60);
     m->encoder_events = cs_get_u32(p + 64);
+    m->move_underruns = cs_get_u32(p + 68);
+    m->reset_cause = cs_get_u8(p + 72);
+    m->uart_overruns = cs_get_u32(p + 73);
+    m->uart_framing = cs_get_u32(p + 77);
+    m->uart_rx_full = cs_get_u32(p + 81);
+    m->tick_late = cs_get_u32(p + 85);
 }
 static inline void cs_encode_status_reply(uint8_t *p, const cs_msg_status_reply_t *m)
 {
@@ -547,6 +610,12 @@ static inline void cs_encode_status_reply(uint8_t *p, const cs_msg_status_reply_
     cs_put_u32(p + 56, m->underruns);
     cs_put_u32(p + 60, m->heartbeat_losses);
     cs_put_u32(p + 64, m->encoder_events);
+    cs_put_u32(p + 68, m->move_underruns);
+    cs_put_u8(p + 72, m->reset_cause);
+    cs_put_u32(p + 73, m->uart_overruns);
+    cs_put_u32(p + 77, m->uart_framing);
+    cs_put_u32(p + 81, m->uart_rx_full);
+    cs_put_u32(p + 85, m->tick_late);
 }
 
 static inline void cs_decode_error(const uint8_t *p, cs_msg_error_t *m)

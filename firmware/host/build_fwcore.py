@@ -50,6 +50,10 @@ typedef struct {
     cs_msg_config_cable_t cable[4];
 } cs_config_t;
 typedef struct {
+    float dt; float rate_hz; float levels[4]; float inv_cpm[4]; uint32_t hb_ticks;
+    uint16_t adc_max[4]; uint16_t rate_u16;
+} cs_derived_t;
+typedef struct {
     float p0[3]; float goal[3]; float dir[2]; float slope; float dist; float a;
     float t_acc, t_cruise, t_total; float v1; float s1, s2;
 } cs_plan_t;
@@ -59,6 +63,7 @@ typedef struct {
     uint32_t active_crc; cs_config_t active; float dt; uint32_t hb_ticks; uint32_t hb_count;
     float l_home[4]; int32_t home_counts[4]; float pose[3]; float ref[4]; float ff[4];
     float integ[4]; cs_plan_t plan; uint32_t move_k; float stop_f;
+    cs_derived_t drv; int32_t cnt_lo[4], cnt_hi[4];
     uint8_t q_count; uint32_t q_tick; int16_t pwm[4]; uint8_t enable;
     ...;
 } cs_ctl_t;
@@ -68,10 +73,15 @@ typedef struct {
 } cs_stats_main_t;
 typedef struct {
     uint32_t tick; uint32_t tlm_dropped, underruns, heartbeat_losses, encoder_events;
+    uint32_t move_underruns;
 } cs_stats_tick_t;
+typedef struct {
+    uint32_t uart_overruns, uart_framing, uart_rx_full, tick_late;
+    uint8_t reset_cause;
+} cs_layer_t;
 struct cs_core {
     uint32_t build_id; cs_config_t staged; uint8_t staged_mask; uint32_t main_crc;
-    cs_stats_main_t ms; cs_ctl_t ctl; cs_stats_tick_t ts;
+    cs_layer_t layer; cs_stats_main_t ms; cs_ctl_t ctl; cs_stats_tick_t ts;
     ...;
 };
 typedef struct cs_core cs_core_t;
@@ -81,10 +91,15 @@ void cs_core_rx(cs_core_t *core, const uint8_t *bytes, size_t n);
 size_t cs_core_tx(cs_core_t *core, uint8_t *buf, size_t max);
 void cs_core_tick(cs_core_t *core, const cs_inputs_t *in, cs_outputs_t *out);
 void cs_core_poll(cs_core_t *core);
+uint16_t cs_core_rate_hz(const cs_core_t *core);
+void cs_core_set_layer_status(cs_core_t *core, uint8_t reset_cause, uint32_t uart_overruns,
+                              uint32_t uart_framing, uint32_t uart_rx_full,
+                              uint32_t tick_late);
 
 uint16_t cs_crc16(uint16_t crc, const uint8_t *p, size_t n);
 uint32_t cs_crc32_update(uint32_t crc, const uint8_t *p, size_t n);
 uint32_t cs_config_crc(const cs_config_t *cfg);
+void cs_config_derive(const cs_config_t *cfg, cs_derived_t *d);
 uint8_t cs_config_apply(cs_core_t *c, const cs_config_t *cfg, uint8_t *field, uint8_t *cable);
 void cs_ik(const cs_config_t *cfg, const float pose[3], float l[4]);
 uint8_t cs_plan_move(const cs_config_t *cfg, const float p0[3], const cs_msg_move_t *m,

@@ -286,14 +286,31 @@ class FirmwareCore:
         return np.array([self._core.ctl.pose[i] for i in range(3)], dtype=np.float32)
 
     def counters(self) -> dict[str, int]:
-        """Every error and drop counter (main loop and tick)."""
-        ms, ts = self._core.ms, self._core.ts
+        """Every error and drop counter (main loop and tick), and the hardware layer's
+        counters as last reported (:meth:`set_layer_status`; the names of STATUS_REPLY)."""
+        ms, ts, ly = self._core.ms, self._core.ts, self._core.layer
         out = {k: int(getattr(ms, k)) for k in (
             "rx_frames", "rx_bad_crc", "rx_bad_len", "rx_garbage", "rx_unknown",
             "rx_bad_size", "rx_seq_gap", "rx_dropped", "tx_dropped", "refused")}
         out |= {k: int(getattr(ts, k)) for k in (
-            "tlm_dropped", "underruns", "heartbeat_losses", "encoder_events")}
+            "tlm_dropped", "underruns", "heartbeat_losses", "encoder_events",
+            "move_underruns")}
+        out |= {k: int(getattr(ly, k)) for k in (
+            "reset_cause", "uart_overruns", "uart_framing", "uart_rx_full", "tick_late")}
         return out
+
+    def set_layer_status(self, reset_cause: int = 0, uart_overruns: int = 0,
+                         uart_framing: int = 0, uart_rx_full: int = 0,
+                         tick_late: int = 0) -> None:
+        """What a hardware layer reports (cs_core_set_layer_status): carried in STATUS_REPLY."""
+        lib.cs_core_set_layer_status(self._core, reset_cause & 0xFF, uart_overruns & 0xFFFFFFFF,
+                                     uart_framing & 0xFFFFFFFF, uart_rx_full & 0xFFFFFFFF,
+                                     tick_late & 0xFFFFFFFF)
+
+    @property
+    def rate_hz(self) -> int:
+        """The configured control rate, Hz (cs_core_rate_hz), 0 when none."""
+        return int(lib.cs_core_rate_hz(self._core))
 
     # ---- internal functions, for unit tests ------------------------------------------
 

@@ -31,6 +31,7 @@ Nothing here imports numba (bottom layer: numpy and the standard library only).
 from __future__ import annotations
 
 import argparse
+import binascii
 import struct
 import sys
 import zlib
@@ -113,7 +114,10 @@ FAULTS = {
     "FOLLOWING_ERROR": 2,
     "OVERCURRENT": 3,
     "CORD_RANGE": 4,
-    "ENCODER": 5,           # impossible quadrature transition (encoder_error from the layer)
+    "ENCODER": 5,           # an encoder edge the layer could not decode (encoder_error): a
+                            # glitch (the ATmega2560 layer: A found low again when its edge is
+                            # served) or an impossible quadrature transition (both channels
+                            # changed at once, in a layer that decodes both)
     "COUNT_JUMP": 6,        # |delta counts| in one tick above the limit
     "CONFIG_CRC": 7,        # the active configuration no longer matches its CRC
 }
@@ -267,6 +271,9 @@ MESSAGES: tuple[Message, ...] = (
         F("max_payload", "u8"),
         F("stream_k", "u8"),
         F("queue_points", "u8"),
+        F("pwm_levels_max", "u16", doc="largest CONFIG_CABLE.levels this build drives"),
+        F("tlm_max_hz", "u16", unit="Hz",
+          doc="largest telemetry rate (rate_hz / decimation) this build accepts, 0: any"),
     ), "Answer to IDENTIFY."),
     Message(0x82, "STATUS_REPLY", "m2h", (
         F("state", "u8"),
@@ -291,7 +298,15 @@ MESSAGES: tuple[Message, ...] = (
         F("underruns", "u32"),
         F("heartbeat_losses", "u32"),
         F("encoder_events", "u32", doc="encoder errors and count jumps (any state)"),
-    ), "Answer to STATUS."),
+        F("move_underruns", "u32",
+          doc="MOVE reference not computed in time by the main loop (controlled stop)"),
+        F("reset_cause", "u8", doc="the layer's reset cause (AVR MCUSR: 1 power-on, 2 external, "
+          "4 brown-out, 8 watchdog)"),
+        F("uart_overruns", "u32", doc="bytes the UART hardware dropped (layer)"),
+        F("uart_framing", "u32", doc="bytes received with a framing error (layer)"),
+        F("uart_rx_full", "u32", doc="bytes dropped: the layer's receive ring was full"),
+        F("tick_late", "u32", doc="control ticks that started a period or more late (layer)"),
+    ), "Answer to STATUS (the layer's fields as last reported by cs_core_set_layer_status)."),
     Message(0x83, "ERROR", "m2h", (
         F("msg_id", "u8", doc="id of the request"),
         F("code", "u8", doc="ERRORS"),
@@ -332,12 +347,10 @@ _check_table()
 
 def crc16(data: bytes, crc: int = 0xFFFF) -> int:
     """CRC-16/CCITT-FALSE (poly 0x1021, init 0xFFFF): ``crc16(b"123456789") == 0x29B1``."""
-    for b in data:
-        crc ^= b << 8
-        for _ in range(8):
-            crc = ((crc << 1) ^ 0x1021) if crc & 0x8000 else (crc << 1)
-            crc &= 0xFFFF
-    return crc
+    # binascii's CRC-CCITT is this CRC (poly 0x1021, MSB first, no final xor) with the
+    # initial value given, in C: 60x faster than the bit loop it replaced (the host parses
+    # every telemetry frame; tests/test_protocol.py checks the check value)
+    return binascii.crc_hqx(bytes(data), crc & 0xFFFF)
 
 
 def crc32(data: bytes) -> int:
@@ -708,6 +721,12 @@ def c_header() -> str:
     for m in MESSAGES:
         out.append(f"#define CS_MSG_{m.name} 0x{m.id:02X}u")
         out.append(f"#define CS_LEN_{m.name} {m.size}u")
+    out.append("")
+    out.append("/* index of each host -> firmware field in its message (ERROR.field) */")
+    for m in MESSAGES:
+        if m.direction == "h2m":
+            for k, f in enumerate(m.fields):
+                out.append(f"#define CS_F_{m.name}_{f.name.upper()} {k}u")
     out.append("")
     out.append("/* payload size of a host -> firmware message, -1 if the id is not one */")
     out.append("static inline int cs_h2m_len(uint8_t id)")
