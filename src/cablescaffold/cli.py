@@ -611,6 +611,314 @@ def study(
             f"{k} {v:+.2f}" for k, v in list(rank.items())[:5]))
 
 
+# ---- the rig: status, home, run, arm, disarm, stop, clear, compare, virtual ------------------
+# (cablescaffold.realtime; --port takes any pyserial URL: /dev/ttyACM0, a pty path,
+# socket://host:port, loop://)
+
+PortOpt = Annotated[str, typer.Option("--port", help="The board's serial port or a pyserial "
+                                      "URL (/dev/ttyACM0, a pty path, socket://host:port).")]
+CfgScenarioOpt = Annotated[str, typer.Option(
+    "--scenario", help="Scenario whose rig, gains and rate make the firmware's configuration.")]
+HeartbeatOpt = Annotated[int, typer.Option(
+    "--heartbeat-ms", help="Host silence after which the firmware stops, ms.")]
+FerrOpt = Annotated[float, typer.Option(
+    "--ferr-limit", help="Following-error limit, encoder counts.")]
+PoseOpt = Annotated[tuple[str, str, str] | None, typer.Option(
+    "--pose", help="Platform pose X Y THETA (m, m, rad).")]
+
+
+def _pose_opt(pose, name: str = "--pose") -> list[float] | None:
+    if pose is None:
+        return None
+    return [_number(v, f"{name} {k}") for v, k in zip(pose, ("X", "Y", "THETA"), strict=True)]
+
+
+def _rig_config(scenario: str, heartbeat_ms: int, ferr_limit: float):
+    from .realtime.run import rig_config
+    from .sim.scenario import load_scenario
+
+    V.integer("--heartbeat-ms", heartbeat_ms, "ms", error=UsageError, minimum=20,
+              maximum=60000)
+    V.number("--ferr-limit", ferr_limit, "counts", error=UsageError, positive=True)
+    sc = load_scenario(scenario).with_(controller="firmware")
+    return rig_config(sc, heartbeat_ms=heartbeat_ms, ferr_limit=ferr_limit)
+
+
+def _session(port: str, recorder=None):
+    from .realtime.session import Session
+
+    s = Session(port, recorder=recorder)
+    s.connect()
+    return s
+
+
+def _amps(cfg, adc) -> list[float]:
+    cab = sorted(cfg["cables"], key=lambda c: int(c["index"]))
+    return [float(a) * c["adc_vref"] / 1023.0 / c["r_sense"] for a, c in zip(adc, cab,
+                                                                               strict=True)]
+
+
+@app.command("status")
+def rig_status(port: PortOpt, scenario: CfgScenarioOpt = "paper-test1",
+               heartbeat_ms: HeartbeatOpt = 300, ferr_limit: FerrOpt = 5000.0,
+               as_json: JsonOpt = False) -> None:
+    """The rig's firmware, state, faults, counts and currents."""
+    cfg, crc, _, _ = _rig_config(scenario, heartbeat_ms, ferr_limit)
+    s = _session(port)
+    try:
+        ident = s.identity
+        st = s.status()
+        tl = s.telemetry.wait_tick(0, 0.3) if st["configured"] else None
+    finally:
+        s.close()
+    out = {"port": port, "protocol_version": ident["protocol_version"],
+           "firmware_version": f"{ident['fw_version'] >> 8}.{ident['fw_version'] & 0xFF}",
+           "build_id": ident["build_id"], "config_crc": ident["config_crc"],
+           "config_matches": ident["config_crc"] == crc, "expected_crc": crc, **st}
+    if tl is not None:
+        out |= {"counts": [int(v) for v in tl["counts"]],
+                "ref": [float(v) for v in tl["ref"]], "pwm": [int(v) for v in tl["pwm"]],
+                "currents": _amps(cfg, tl["adc"])}
+    if as_json:
+        _emit_json(out)
+        return
+    typer.echo(f"firmware {out['firmware_version']} (protocol {out['protocol_version']}, "
+               f"build {out['build_id']:#x}) on {port}")
+    typer.echo(f"  state {st['state']}; configured {'yes' if st['configured'] else 'no'}"
+               + (f" (CRC {ident['config_crc']:#010x}, "
+                  f"{'matches' if out['config_matches'] else 'differs from'} '{scenario}')"
+                  if st["configured"] else "")
+               + f"; homed {'yes' if st['homed'] else 'no'}; pose known "
+               f"{'yes' if st['pose_known'] else 'no'}")
+    cab = f" on cord {st['fault_cable']}" if st["fault_cable"] else ""
+    typer.echo(f"  fault {st['fault']}{cab}; latched: {', '.join(st['latched']) or 'none'}; "
+               f"last stop cause {st['stop_cause']}")
+    if tl is not None:
+        typer.echo("  counts " + " ".join(f"{v:d}" for v in out["counts"])
+                   + "; currents " + " ".join(f"{v:.3f}" for v in out["currents"]) + " A")
+    c = st["counters"]
+    typer.echo("  counters: " + ", ".join(f"{k} {v}" for k, v in c.items() if v))
+
+
+@app.command(context_settings=NUMERIC)
+def home(port: PortOpt, pose: PoseOpt = None, scenario: CfgScenarioOpt = "paper-test1",
+         tension_up: Annotated[bool, typer.Option(
+             "--tension-up", help="First wind each cord in slowly until its current shows "
+             "it taut (bounded by current and travel limits).")] = False,
+         heartbeat_ms: HeartbeatOpt = 300, ferr_limit: FerrOpt = 5000.0,
+         as_json: JsonOpt = False) -> None:
+    """The platform sits at a known pose: configure the firmware and set the cord-length
+    offsets (HOME)."""
+    xyz = _pose_opt(pose)
+    if xyz is None:
+        raise UsageError("--pose: give the pose the platform sits at, X Y THETA", "--pose")
+    cfg, crc, _, _ = _rig_config(scenario, heartbeat_ms, ferr_limit)
+    s = _session(port)
+    try:
+        st = s.status()
+        if st["state"] != "DISARMED":
+            raise UsageError(f"--port: the rig is {st['state']}; home needs it DISARMED "
+                             "(cablescaffold disarm / clear)", "--port")
+        if s.identity["config_crc"] != crc:
+            s.configure(cfg)
+        s.set_timing(cfg["rig"]["rate_hz"], heartbeat_ms)
+        report = None
+        if tension_up:
+            from .realtime.homing import tension_up as wind
+
+            report = wind(s, cfg, crc, xyz, echo=lambda t: typer.echo(f"  {t}", err=True))
+        s.home(xyz)
+        st = s.status()
+    finally:
+        s.close()
+    if as_json:
+        _emit_json({"pose": xyz, "config_crc": crc, "tension_up": report, **st})
+        return
+    typer.echo(f"homed at x = {xyz[0]:g} m, y = {xyz[1]:g} m, theta = {xyz[2]:g} rad "
+               f"(configuration CRC {crc:#010x}); state {st['state']}")
+    if report is not None:
+        for c in report["cords"]:
+            typer.echo(f"  cord {c['cord']}: wound in {c['travel'] * 1e3:.2f} mm, taut at "
+                       f"{c['current']:.3f} A ({c['result']})")
+
+
+@app.command("run")
+def rig_run(
+    scenario: Annotated[str, typer.Argument(help="Built-in scenario or scenario TOML file.")],
+    port: PortOpt,
+    out: Annotated[Path, typer.Option("--out", help="Folder for timeseries.csv, "
+                                      "metrics.json, the telemetry and the session log.")],
+    onboard: Annotated[bool, typer.Option(
+        "--onboard/--stream", help="The firmware's own trapezoid (MOVE), or the host's plan "
+        "streamed as cord set points.")] = True,
+    home_pose: Annotated[tuple[str, str, str] | None, typer.Option(
+        "--home", help="First configure and home the rig at X Y THETA (the scenario's "
+        "start).")] = None,
+    force: Annotated[bool, typer.Option("--force", help="Run a motion the workspace check "
+                                        "refuses.")] = False,
+    heartbeat_ms: HeartbeatOpt = 300, ferr_limit: FerrOpt = 5000.0,
+    as_json: JsonOpt = False,
+) -> None:
+    """Plan, check and run a scenario on the rig; write it as simulate does."""
+    from .realtime.run import RunInterrupted, run_scenario
+    from .viz.overlay import format_run_table
+
+    V.check_writable(out, "--out", error=UsageError)
+    V.integer("--heartbeat-ms", heartbeat_ms, "ms", error=UsageError, minimum=20,
+              maximum=60000)
+    V.number("--ferr-limit", ferr_limit, "counts", error=UsageError, positive=True)
+    home_xyz = _pose_opt(home_pose, "--home")
+    bar_ctx = None
+    progress = None
+    if sys.stderr.isatty() and not as_json:
+        from rich.progress import Progress
+
+        bar_ctx = Progress(transient=True)
+        bar = bar_ctx.__enter__()
+        task = bar.add_task(f"running {scenario}", total=1.0)
+        progress = lambda f: bar.update(task, completed=f)  # noqa: E731
+    try:
+        rr = run_scenario(scenario, port, out, mode="onboard" if onboard else "stream",
+                          home=home_xyz, force=force, progress=progress,
+                          heartbeat_ms=heartbeat_ms, ferr_limit=ferr_limit)
+    except RunInterrupted as exc:
+        typer.echo(f"error: {exc}", err=True)
+        raise typer.Exit(130) from None
+    finally:
+        if bar_ctx is not None:
+            bar_ctx.__exit__(None, None, None)
+    m = rr.metrics
+    if as_json:
+        _emit_json(m | {"files": {k: str(v) for k, v in rr.files.items()}})
+    else:
+        tl = m["telemetry"]
+        typer.echo(f"run '{m['scenario']}' ({m['mode']}) on {port}: {rr.status}; "
+                   f"{tl['received']} telemetry frames, {tl['lost']} lost in {tl['gaps']} "
+                   f"gaps -> {out}/")
+        for p in rr.files.values():
+            typer.echo(f"  wrote {p}")
+        typer.echo("(pose estimated by forward kinematics of the encoder cord lengths)")
+        typer.echo(format_run_table(m["scenario"], {"run": m}), nl=False)
+    if rr.status != "ok":
+        typer.echo(f"error: {rr.message}", err=True)
+        raise typer.Exit(1)
+
+
+@app.command()
+def arm(port: PortOpt, scenario: CfgScenarioOpt = "paper-test1",
+        heartbeat_ms: HeartbeatOpt = 300, ferr_limit: FerrOpt = 5000.0) -> None:
+    """Arm a homed rig (the PI holds the reference). The rig stops by itself when no host
+    keeps its heartbeat."""
+    _, crc, _, _ = _rig_config(scenario, heartbeat_ms, ferr_limit)
+    s = _session(port)
+    try:
+        s.arm(crc)
+        st = s.status()
+    finally:
+        s.close()
+    typer.echo(f"state {st['state']}")
+
+
+def _simple(port: str, what: str) -> None:
+    s = _session(port)
+    try:
+        getattr(s, what)()
+        st = s.status()
+    finally:
+        s.close()
+    typer.echo(f"state {st['state']}" + (f"; fault {st['fault']}" if st["fault"] != "NONE"
+                                          else ""))
+
+
+@app.command()
+def disarm(port: PortOpt) -> None:
+    """Disarm the rig (PWM off; the gearhead's friction holds the paper rig)."""
+    _simple(port, "disarm")
+
+
+@app.command()
+def stop(port: PortOpt, emergency: Annotated[bool, typer.Option(
+        "--emergency", help="Category 0: PWM off at once, FAULT latched until clear.")]
+        = False) -> None:
+    """Stop the motion: a controlled ramp to rest (category 1), or --emergency."""
+    _simple(port, "estop" if emergency else "stop")
+
+
+@app.command()
+def clear(port: PortOpt) -> None:
+    """Clear a latched fault (FAULT -> DISARMED)."""
+    _simple(port, "clear")
+
+
+@app.command()
+def compare(
+    run_dir: Annotated[Path, typer.Argument(help="A folder written by cablescaffold run.")],
+    sim_dir: Annotated[Path | None, typer.Argument(
+        help="A folder written by cablescaffold simulate (default: simulate now).")] = None,
+    out: Annotated[Path | None, typer.Option("--out", help="PNG of the overlay (default: "
+                                             "RUN_DIR/compare.png).")] = None,
+    as_json: JsonOpt = False,
+) -> None:
+    """A run beside its simulation: the paper's Fig 10/12 overlaid, and the RMS table."""
+    from .realtime.compare import compare as cmp
+    from .viz.overlay import figure_compare, format_run_table
+
+    png = out if out is not None else run_dir / "compare.png"
+    V.check_writable(png, "--out", error=UsageError, is_dir=False)
+    c = cmp(run_dir, sim_dir)
+    fig = figure_compare(c["run"], c["sim"])
+    fig.savefig(png, dpi=110)
+    if as_json:
+        _emit_json({"rows": [dict(zip(("key", "run", "sim", "sim_measured", "ratio"), r,
+                                      strict=True)) for r in c["rows"]], "figure": str(png)})
+        return
+    typer.echo(format_run_table(c["scenario"].name, {
+        "run": c["run_metrics"], "sim": c["sim_metrics"],
+        "sim measured": c["sim_measured_metrics"]}), nl=False)
+    typer.echo("  (run: pose estimated from the encoders; 'sim measured': the simulation "
+               "through the same encoders, FK and sense ADC)")
+    worst = max((abs(r[4] - 1) for r in c["rows"] if r[4] == r[4]), default=float("nan"))
+    typer.echo(f"  largest |run / sim measured - 1|: {100 * worst:.2f} %")
+    typer.echo(f"  wrote {png}")
+
+
+@app.command(context_settings=NUMERIC)
+def virtual(
+    rig: RigOpt = "paper",
+    pose: PoseOpt = None,
+    firmware: Annotated[Path | None, typer.Option(
+        "--firmware", help="Run this AVR ELF in simavr (not available yet).")] = None,
+    speed: Annotated[float, typer.Option("--speed", help="Rig seconds per wall second.")]
+    = 1.0,
+    log: Annotated[Path | None, typer.Option("--log", help="Folder for plant.csv (ground "
+                                             "truth) and rig.json.")] = None,
+    noise: Annotated[float, typer.Option("--noise", help="Line noise: byte-error rate, "
+                                         "both ways.")] = 0.0,
+    drop: Annotated[float, typer.Option("--drop", help="Dropped-byte rate, both ways.")]
+    = 0.0,
+    fault: Annotated[list[str] | None, typer.Option(
+        "--fault", help="KIND:CORD[@SECONDS after the motion starts]; KIND: encoder-error, "
+        "encoder-disconnect, cord-break, stall. Repeatable.")] = None,
+    seed: Annotated[int, typer.Option("--seed", help="Seed of the line faults.")] = 0,
+    step: Annotated[float, typer.Option("--step", help="Plant integration step, s.")] = 1e-3,
+) -> None:
+    """A virtual rig (the plant and the firmware core) behind a pty: prints 'virtual rig
+    ready on PORT', serves until SIGINT or SIGTERM."""
+    from .realtime.virtual import Faults, parse_fault, serve
+
+    V.number("--speed", speed, error=UsageError, positive=True)
+    V.number("--step", step, "s", error=UsageError, positive=True)
+    xyz = _pose_opt(pose)
+    if log is not None:
+        V.check_writable(log, "--log", error=UsageError)
+    faults = Faults(noise=noise, drop=drop, cords=[parse_fault(f) for f in (fault or [])],
+                    seed=V.integer("--seed", seed, error=UsageError, minimum=0, bits=64))
+    summary = serve(_load(rig), pose=xyz, speed=speed, firmware=firmware, log_dir=log,
+                    faults=faults, step=step)
+    typer.echo(f"virtual rig stopped: {summary['ticks']} ticks, {summary['rig_seconds']:.2f} "
+               f"rig s in {summary['wall_seconds']:.2f} s", err=True)
+
+
 def _parser_error(exc: Exception) -> bool:
     """Whether ``exc`` is the command-line parser's own error (Click's ``ClickException``,
     which typer >= 0.29 vendors under its own module: recognised by its interface)."""

@@ -1,0 +1,253 @@
+"""End to end: the command line against ``cablescaffold virtual`` in another process (the
+plant and the host build of the firmware core behind a pty, run faster than real time where
+the point is not timing). Every process is bounded by timeouts and cleaned up by its
+fixture. No wall-clock time is asserted: times come from the rig's ground truth (plant.csv,
+rig seconds)."""
+
+from __future__ import annotations
+
+import csv
+import json
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+pytest.importorskip("serial")
+
+import cablescaffold as cs  # noqa: E402
+from cablescaffold.realtime.compare import as_measured  # noqa: E402
+from cablescaffold.realtime.run import rig_config, run_metrics  # noqa: E402
+from cablescaffold.realtime.telemetry import read_telemetry  # noqa: E402
+from cablescaffold.sim.scenario import load_scenario  # noqa: E402
+
+START1 = ["0.5", "0.1", "0"]  # paper-test1
+CLI = [sys.executable, "-m", "cablescaffold.cli"]
+RTOL = 0.05  # the issue's figure
+
+
+class Rig:
+    def __init__(self, proc: subprocess.Popen, port: str, log: Path | None):
+        self.proc, self.port, self.log = proc, port, log
+
+    def plant(self) -> dict:
+        with (self.log / "plant.csv").open(newline="") as f:
+            rows = list(csv.reader(f))
+        names = rows[0]
+        data = np.array([list(map(float, r)) for r in rows[1:] if len(r) == len(names)])
+        return {k: data[:, j] for j, k in enumerate(names)}
+
+    def stop(self) -> None:
+        if self.proc.poll() is None:
+            self.proc.send_signal(signal.SIGTERM)
+            try:
+                self.proc.wait(timeout=15)
+            except subprocess.TimeoutExpired:
+                self.proc.kill()
+                self.proc.wait(timeout=5)
+
+
+@pytest.fixture()
+def virtual(tmp_path):
+    rigs = []
+
+    def start(*args, log: bool = True) -> Rig:
+        logdir = tmp_path / f"rig{len(rigs)}"
+        cmd = [*CLI, "virtual", *args] + (["--log", str(logdir)] if log else [])
+        proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                                text=True)
+        line = proc.stdout.readline()  # the first line: "virtual rig ready on PORT"
+        if not line.startswith("virtual rig ready on "):
+            proc.kill()
+            raise AssertionError(f"no ready line: {line!r} {proc.stderr.read()}")
+        r = Rig(proc, line.split()[-1], logdir if log else None)
+        rigs.append(r)
+        return r
+
+    yield start
+    for r in rigs:
+        r.stop()
+
+
+def cli(*args, timeout=120, check=True) -> subprocess.CompletedProcess:
+    p = subprocess.run([*CLI, *args], capture_output=True, text=True, timeout=timeout)
+    if check and p.returncode != 0:
+        raise AssertionError(f"{args}: exit {p.returncode}\n{p.stdout}\n{p.stderr}")
+    return p
+
+
+@pytest.fixture(scope="module")
+def simulated():
+    """simulate paper-test1 --controller firmware, per reference, as the rig measures it."""
+    out = {}
+    for mode in ("onboard", "stream"):
+        sc = load_scenario("paper-test1").with_(controller="firmware", reference=mode)
+        res = cs.simulate(sc)
+        cfg = rig_config(sc)[0]
+        out[mode] = (res, run_metrics(as_measured(res, sc, cfg), {}))
+    return out
+
+
+@pytest.mark.parametrize("mode", ["onboard", "stream"])
+def test_run_matches_simulate(virtual, tmp_path, simulated, mode):
+    rig = virtual("--pose", *START1, "--speed", "10")
+    out = tmp_path / "run"
+    # (a longer heartbeat: at 10x the default 300 ms is 30 ms of wall time, and the point
+    # here is not timing; a loaded machine must not stop the run)
+    p = cli("run", "paper-test1", "--port", rig.port, "--out", str(out), f"--{mode}",
+            "--home", *START1, "--heartbeat-ms", "2000")
+    assert "Table 3" in p.stdout and "|L1 - L1ref|" in p.stdout
+    m = json.loads((out / "metrics.json").read_text())
+    assert m["run_status"] == "ok" and m["telemetry"]["lost"] == 0
+    assert m["telemetry"]["missing_in_run"] == 0
+    assert "estimated" in m["estimated"]["x, y, theta"]
+    header = (out / "timeseries.csv").read_text().splitlines()[0].split(",")
+    sim_res, sim_meas = simulated[mode]
+    assert set(header) <= set(sim_res.columns()), set(header) - set(sim_res.columns())
+    for k in ("l1", "l2", "l3", "l4", "x", "y"):  # like for like: through the encoders
+        assert m["rms_error"][k] == pytest.approx(sim_meas["rms_error"][k], rel=RTOL), k
+    for k, v in sim_res.metrics["current"]["rms"].items():  # the motor currents
+        assert m["current"]["rms"][k] == pytest.approx(v, rel=RTOL), k
+    for name in ("telemetry.bin", "telemetry.csv", "session.log"):
+        assert (out / name).stat().st_size > 0
+    # compare: simulated on the fly, overlay and table
+    c = cli("compare", str(out))
+    assert (out / "compare.png").stat().st_size > 10_000 and "sim measured" in c.stdout
+
+
+def test_host_killed_mid_move_gives_a_controlled_stop(virtual, tmp_path):
+    rig = virtual("--pose", *START1, "--speed", "4")
+    out = tmp_path / "run"
+    host = subprocess.Popen([*CLI, "run", "paper-test1", "--port", rig.port, "--out",
+                             str(out), "--home", *START1], stdout=subprocess.DEVNULL,
+                            stderr=subprocess.DEVNULL)
+    try:
+        end = time.monotonic() + 60
+        while time.monotonic() < end:  # until the platform has moved (2 rig s of motion)
+            time.sleep(0.1)
+            try:
+                rows = (out / "telemetry.csv").read_text().splitlines()
+            except FileNotFoundError:
+                continue
+            if sum(1 for r in rows[1:] if r.split(",")[2] == "3") > 400:
+                break
+        host.send_signal(signal.SIGKILL)
+        host.wait(timeout=10)
+    finally:
+        if host.poll() is None:
+            host.kill()
+    time.sleep(1.5)  # a few rig seconds at 4x: heartbeat timeout and ramp
+    rig.stop()
+    g = rig.plant()
+    rx = g["rx_frames"]
+    k_kill = int(np.nonzero(np.diff(rx) > 0)[0][-1]) + 1  # the host's last frame
+    t_kill = g["t"][k_kill]
+    after = np.arange(g["t"].size) > k_kill
+    off = np.nonzero(after & (g["state"] == 1))[0]  # DISARMED
+    assert off.size, "the rig never stopped"
+    t_off = g["t"][off[0]]
+    # heartbeat timeout 0.3 s + the category-1 ramp (at most 0.05 m/s at 0.05 m/s^2: 1 s)
+    assert t_off - t_kill <= 0.3 + 1.0 + 0.02, t_off - t_kill
+    assert np.all(g["enable"][off[0]:] == 0)  # PWM off after the stop
+    stopping = np.nonzero(after & (g["state"] == 4))[0]
+    assert stopping.size > 0  # a controlled (category-1) stop, not a fault
+    y = g["y"]
+    assert y[after].min() > y[k_kill] - 0.002  # no drop of 2 mm
+    assert y[off[0]:].min() > y[off[0]] - 0.002  # friction holds it with PWM off
+    # the telemetry written up to the kill is readable
+    data = read_telemetry(out)
+    assert data["tick"].size > 400 and np.all(np.diff(data["tick"]) > 0)
+
+
+def test_line_noise_is_counted_and_safe(virtual, tmp_path):
+    rig = virtual("--pose", *START1, "--speed", "10", "--noise", "1e-3", "--seed", "3")
+    out = tmp_path / "run"
+    p = cli("run", "paper-test1", "--port", rig.port, "--out", str(out), "--stream",
+            "--home", *START1, "--heartbeat-ms", "2000", check=False)
+    m = json.loads((out / "metrics.json").read_text())
+    assert p.returncode == 0 or m["run_status"] in ("stopped", "fault"), p.stderr
+    data = read_telemetry(out)
+    ticks = data["tick"]
+    tl = m["telemetry"]
+    # every lost frame is counted: received + lost spans the ticks seen
+    assert tl["received"] + tl["lost"] == ticks[-1] - ticks[0] + 1
+    assert tl["lost"] > 0 and tl["gaps"] > 0
+    # the reference never jumps: per tick at most the plan's fastest cord (~13 counts/tick)
+    steps = np.abs(np.diff(data["ref"], axis=0)) / np.diff(ticks)[:, None]
+    assert steps.max() < 20.0, steps.max()
+    rig.stop()
+    line = json.loads((rig.log / "rig.json").read_text())["line"]
+    assert line["corrupted_out"] > 0 and line["corrupted_in"] > 0
+
+
+def test_port_closed_mid_run(virtual, tmp_path):
+    rig = virtual("--pose", *START1, "--speed", "4", log=False)
+    out = tmp_path / "run"
+    host = subprocess.Popen([*CLI, "run", "paper-test1", "--port", rig.port, "--out",
+                             str(out), "--home", *START1], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True)
+    try:
+        end = time.monotonic() + 60
+        while time.monotonic() < end and not (out / "telemetry.csv").exists():
+            time.sleep(0.1)
+        time.sleep(1.0)
+        rig.stop()  # the port goes away
+        _, err = host.communicate(timeout=30)
+    finally:
+        if host.poll() is None:
+            host.kill()
+    assert host.returncode == 1
+    assert "closed during the run" in err and err.count("error:") == 1
+    m = json.loads((out / "metrics.json").read_text())
+    assert m["run_status"] == "disconnected"
+
+
+def test_ctrl_c_stops_and_flushes(virtual, tmp_path):
+    rig = virtual("--pose", *START1, "--speed", "4", log=False)
+    out = tmp_path / "run"
+    host = subprocess.Popen([*CLI, "run", "paper-test1", "--port", rig.port, "--out",
+                             str(out), "--home", *START1], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True)
+    try:
+        end = time.monotonic() + 60
+        while time.monotonic() < end and not (out / "telemetry.csv").exists():
+            time.sleep(0.1)
+        time.sleep(1.0)
+        host.send_signal(signal.SIGINT)
+        _, err = host.communicate(timeout=30)
+    finally:
+        if host.poll() is None:
+            host.kill()
+    assert host.returncode == 130 and "controlled stop" in err
+    m = json.loads((out / "metrics.json").read_text())
+    assert m["run_status"] == "interrupted"
+    st = json.loads(cli("status", "--port", rig.port, "--json").stdout)
+    assert st["state"] == "DISARMED" and st["stop_cause"] == "STOP_CMD"
+    assert read_telemetry(out)["tick"].size > 0
+
+
+def test_command_line_home_arm_stop_clear(virtual, tmp_path):
+    rig = virtual("--pose", *START1, "--speed", "4", log=False)
+    st = json.loads(cli("status", "--port", rig.port, "--json").stdout)
+    assert st["state"] == "DISARMED" and not st["homed"] and not st["configured"]
+    p = cli("run", "paper-test1", "--port", rig.port, "--out", str(tmp_path / "r"),
+            check=False)
+    assert p.returncode == 2 and "configuration" in p.stderr  # not homed with it
+    cli("home", "--port", rig.port, "--pose", *START1)
+    st = json.loads(cli("status", "--port", rig.port, "--json").stdout)
+    assert st["homed"] and st["config_matches"] and st["state"] == "DISARMED"
+    assert "ARMED" in cli("arm", "--port", rig.port).stdout
+    assert "DISARMED" in cli("disarm", "--port", rig.port).stdout
+    p = cli("stop", "--port", rig.port, "--emergency")
+    assert "FAULT" in p.stdout and "ESTOP" in p.stdout
+    st = json.loads(cli("status", "--port", rig.port, "--json").stdout)
+    assert st["state"] == "FAULT" and st["latched"] == ["ESTOP"]
+    p = cli("arm", "--port", rig.port, check=False)
+    assert p.returncode == 2 and "BAD_STATE" in p.stderr
+    assert "DISARMED" in cli("clear", "--port", rig.port).stdout
+    p = cli("virtual", "--firmware", "build/cablescaffold.elf", check=False)
+    assert p.returncode == 2 and "not available yet" in p.stderr

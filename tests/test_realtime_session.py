@@ -1,0 +1,190 @@
+"""The realtime host side in one process: transport, telemetry gaps and recording, the
+session against the virtual rig (software in the loop), refusals before home and arm, the
+heartbeat, fault injection. No wall-clock time is asserted (timing figures:
+benchmarks/bench_realtime.py)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from cablescaffold import protocol as P
+from cablescaffold.errors import InputError
+
+pytest.importorskip("serial")
+
+from cablescaffold.realtime.run import rig_config, run_scenario  # noqa: E402
+from cablescaffold.realtime.session import ProtocolMismatch, Refused, Session  # noqa: E402
+from cablescaffold.realtime.telemetry import Recorder, TelemetryMonitor, read_telemetry  # noqa: E402,E501
+from cablescaffold.realtime.transport import PortError, Transport  # noqa: E402
+from cablescaffold.realtime.virtual import (  # noqa: E402
+    BackendUnavailable,
+    Faults,
+    SimavrBackend,
+    VirtualRig,
+    parse_fault,
+)
+from cablescaffold.sim.scenario import load_scenario  # noqa: E402
+
+START = [0.50, 0.10, 0.0]  # paper-test1's start
+
+
+@pytest.fixture()
+def rig():
+    vr = VirtualRig("paper", pose=START, speed=8.0).start()
+    yield vr
+    vr.close()
+
+
+@pytest.fixture(scope="module")
+def config():
+    return rig_config(load_scenario("paper-test1").with_(controller="firmware"))
+
+
+def _tlm(seq, tick):
+    f = dict(tick=tick, state=1, fault=0, queue=0, counts=[0] * 4, ref=[0.0] * 4,
+             pwm=[0] * 4, adc=[0] * 4)
+    return P.encode_frame("TELEMETRY", seq, **f)
+
+
+def test_loop_transport_and_bad_ports():
+    t = Transport("loop://")
+    t.write(b"\xa5abc")
+    assert t.read() == b"\xa5abc"
+    t.close()
+    with pytest.raises(PortError, match="cannot open"):
+        Transport("/dev/does-not-exist-cs")
+    with pytest.raises(PortError):
+        Transport("")
+
+
+def test_gaps_are_counted_from_ticks_and_sequence_numbers(tmp_path):
+    rec = Recorder(tmp_path)
+    mon = TelemetryMonitor(rec, keep=True)
+    parser = P.FrameParser()
+    ticks = [t for t in range(0, 1000) if not (100 <= t < 103 or 400 <= t < 700)]
+    for t in ticks:  # a 3-frame gap and a 300-frame gap (more than the 8-bit counter)
+        raw = _tlm(t & 0xFF, t)
+        (fr,) = parser.feed(raw)
+        mon.on_frame(fr, 0.0)
+        rec.frame(raw, fr)
+    assert mon.received == len(ticks)
+    assert mon.gaps == 2 and mon.lost == 303
+    assert mon.gap_list == [(99, 103, 3), (399, 700, 300)]
+    rec.close()
+    data = read_telemetry(tmp_path)
+    assert data["tick"].tolist() == ticks
+    # a file cut short (a killed process) is read to its last whole frame
+    raw = (tmp_path / "telemetry.bin").read_bytes()
+    (tmp_path / "telemetry.bin").write_bytes(raw[:-7])
+    assert read_telemetry(tmp_path)["tick"].tolist() == ticks[:-1]
+    lines = (tmp_path / "telemetry.csv").read_text().splitlines()
+    assert len(lines) == len(ticks) + 1 and lines[0].startswith("seq,tick,state")
+
+
+def test_identify_and_refused_firmwares(rig, config, monkeypatch):
+    cfg, crc, _, _ = config
+    with Session(rig.port) as s:
+        ident = s.connect()
+        assert ident["protocol_version"] == P.PROTOCOL_VERSION and ident["config_crc"] == 0
+        assert s.configure(cfg) == crc
+    with Session(rig.port) as s, pytest.raises(ProtocolMismatch, match="configuration"):
+        s.connect(expected_crc=crc ^ 1)
+    monkeypatch.setattr(P, "PROTOCOL_VERSION", P.PROTOCOL_VERSION + 1)
+    with Session(rig.port) as s, pytest.raises(ProtocolMismatch, match="protocol version"):
+        s.connect()
+
+
+def test_nothing_moves_before_home_and_arm(rig, config):
+    cfg, crc, _, _ = config
+    pose0 = rig.plant.X[:3].copy()
+    move = dict(goal=[0.3, 0.3, 0.0], v_max=0.05, a_max=0.1)
+    pts = dict(start_tick=10**6, count=1, flags=1, ref=np.zeros(12), ff=np.zeros(12),
+               mode=[0, 0, 0])
+    with Session(rig.port) as s:
+        s.connect()
+        with pytest.raises(Refused, match="NOT_CONFIGURED"):
+            s.move(**move)
+        with pytest.raises(Refused, match="NOT_CONFIGURED"):
+            s.arm(crc)
+        s.configure(cfg)
+        for call in (lambda: s.move(**move), lambda: s.arm(crc),
+                     lambda: s.request("STREAM_POINTS", **pts)):
+            with pytest.raises(Refused, match="NOT_HOMED"):
+                call()
+        s.home(START)
+        with pytest.raises(Refused, match="BAD_STATE"):  # homed, not armed
+            s.move(**move)
+        with pytest.raises(Refused, match="CRC_MISMATCH"):
+            s.arm(crc ^ 0xFFFF)
+        assert s.status()["state"] == "DISARMED"
+    assert np.allclose(rig.plant.X[:3], pose0, atol=1e-4)
+    assert np.all(rig.duty == 0)
+
+
+def test_heartbeat_holds_and_its_loss_stops(rig, config):
+    cfg, crc, _, _ = config
+    s = Session(rig.port)
+    s.connect()
+    s.configure(cfg)
+    s.home(START)
+    s.arm(crc)
+    t_end = rig.plant.t + 2.0  # two rig seconds, the session idle: only heartbeats
+    while rig.plant.t < t_end:
+        s.telemetry.wait_tick(s.telemetry.latest["tick"] + 50, 1.0)
+    st = s.status()
+    assert st["state"] == "ARMED" and st["counters"]["heartbeat_losses"] == 0
+    assert s.counters["heartbeats"] > 0
+    s.close()  # the host goes quiet
+    t_end = rig.plant.t + 0.6
+    while rig.plant.t < t_end:
+        s.telemetry.wait_tick(10**9, 0.05)
+    with Session(rig.port) as s2:
+        s2.connect()
+        st = s2.status()
+    assert st["state"] == "DISARMED" and st["stop_cause"] == "HEARTBEAT"
+    assert st["counters"]["heartbeat_losses"] == 1
+
+
+def test_simavr_backend_is_a_clean_refusal():
+    with pytest.raises(BackendUnavailable, match="not available yet"):
+        SimavrBackend("build/cablescaffold.elf")
+
+
+@pytest.mark.parametrize("text, ok", [("stall:1@2", True), ("cord-break:4", True),
+                                      ("melt:1", False), ("stall:5", False),
+                                      ("stall:x@1", False), ("stall:1@-1", False)])
+def test_fault_specs(text, ok):
+    if ok:
+        assert parse_fault(text).kind in text
+    else:
+        with pytest.raises(InputError):
+            parse_fault(text)
+
+
+@pytest.mark.parametrize("fault, fault_name, extra", [
+    ("encoder-error:2@1.0", "ENCODER", {}),
+    ("stall:1@1.0", "OVERCURRENT", {}),
+    ("encoder-disconnect:1@1.0", "FOLLOWING_ERROR", {"ferr_limit": 200.0}),
+], ids=["encoder", "over-current", "following-error"])
+def test_injected_faults_give_a_category_0_stop(tmp_path, fault, fault_name, extra):
+    vr = VirtualRig("paper", pose=START, speed=8.0,
+                    faults=Faults(cords=[parse_fault(fault)])).start()
+    try:
+        rr = run_scenario("paper-test1", vr.port, tmp_path, mode="onboard", home=START,
+                          **extra)
+        assert rr.status == "fault" and fault_name in rr.message
+        assert vr.backend.state == "FAULT" and vr.backend.enable == 0  # PWM off
+        assert np.all(vr.duty == 0)
+        with Session(vr.port) as s:
+            s.connect()
+            st = s.status()
+        assert st["state"] == "FAULT" and st["fault"] == fault_name
+        assert fault_name in st["latched"]
+        # the fault latched until CLEAR
+        with Session(vr.port) as s:
+            s.connect()
+            s.clear()
+            assert s.status()["state"] == "DISARMED"
+    finally:
+        vr.close()
