@@ -629,15 +629,19 @@ def _trapezoid_scenarios():
     return out
 
 
+@pytest.mark.parametrize("rate", [None, 1000.0], ids=["scenario-rate", "1kHz"])
 @pytest.mark.parametrize("name", _trapezoid_scenarios())
-def test_move_equals_host_plan(name):
+def test_move_equals_host_plan(name, rate):
     """HOME at the start pose, MOVE to the goal: the core's float32 reference counts equal
     the host's float64 plan (control.plan, counts from its first lengths) within one count
     all along; in fact within 0.05 count (float32 rounding of ~0.6 m lengths is 3e-8 m,
-    0.002 count, and of profile times ~1e-6 s)."""
+    0.002 count, and of profile times ~1e-6 s). At the scenarios' 200 Hz every tick is a knot
+    of the profile; at 1 kHz the knots are 4 ticks apart with the reference linear between
+    them (interpolation error below 0.002 count at the paper's v and a: cs_core.c)."""
     sc = load_scenario(name)
-    ref = plan(sc.rig, sc.trajectory, sc.rate, controller="pi")
-    ctrl = CordController(sc.rig, ref, rate=sc.rate, kp=sc.kp, ki=sc.ki,
+    rate = sc.rate if rate is None else rate
+    ref = plan(sc.rig, sc.trajectory, rate, controller="pi")
+    ctrl = CordController(sc.rig, ref, rate=rate, kp=sc.kp, ki=sc.ki,
                           gain_units=sc.gain_units)
     cfg = config_from_params(sc.rig, ctrl.params, jump_limit=30000, ferr_limit=1e7,
                              omega_limit=10.0)
@@ -645,6 +649,7 @@ def test_move_equals_host_plan(name):
     c_host = (ref.lengths[0] - ref.lengths) * cpm
     core = FirmwareCore()
     crc = core.configure(cfg)
+    assert core.core.ctl.drv.knot_m == (1 if rate <= 250 else 4 if rate == 1000 else 2)
     spec = sc.trajectory_spec
     zero = np.zeros(4, np.int64)
     core.tick(zero)

@@ -287,13 +287,28 @@ void cs_config_derive(const cs_config_t *cfg, cs_derived_t *d)
         d->levels[i] = (float)g->levels;
         d->inv_cpm[i] = 1.0f / g->cpm;
     }
+    d->knot_m = cs_knot_m(hz);
+    d->inv_knot_m = 1.0f / (float)d->knot_m;
+}
+
+/* The MOVE's knot interval M at a control rate: the smallest power of two (at most
+ * CS_KNOT_M_MAX) that keeps the knots at CS_KNOT_HZ_MAX or below: 1 up to 250 Hz (every tick
+ * a knot: the reference is the profile's own), 2 at 400 and 500 Hz, 4 at 1 kHz, 8 at 2 kHz. */
+uint8_t cs_knot_m(float rate_hz)
+{
+    uint8_t m = 1u;
+    while (m < CS_KNOT_M_MAX && rate_hz > CS_KNOT_HZ_MAX * (float)m) {
+        m = (uint8_t)(m * 2u);
+    }
+    return m;
 }
 
 static uint8_t derived_equal(const cs_derived_t *a, const cs_derived_t *b)
 {
     uint8_t i;
     if (a->dt != b->dt || a->rate_hz != b->rate_hz || a->hb_ticks != b->hb_ticks
-        || a->rate_u16 != b->rate_u16) {
+        || a->rate_u16 != b->rate_u16 || a->knot_m != b->knot_m
+        || a->inv_knot_m != b->inv_knot_m) {
         return 0;
     }
     for (i = 0; i < CS_FW_CABLES; i++) {
@@ -361,14 +376,32 @@ static void prepare_home(const cs_config_t *cfg, cs_home_t *h)
     }
 }
 
-/* the MOVE reference the tick asked for (one per call; the tick takes it at its next run) */
+/* a knot of a MOVE: the pose at profile time tau and the reference there (counts from
+ * home); sin, cos and the rotated attachments only when theta changes (the same float32 IK) */
+static void knot_eval(cs_core_t *c, const cs_plan_t *plan, float tau, float ref[CS_FW_CABLES],
+                      float pose[3])
+{
+    const cs_ctl_t *k = &c->ctl;
+    float l[CS_FW_CABLES];
+    uint8_t i;
+    cs_plan_eval(plan, tau, pose);
+    if (!c->trig_ok || memcmp(&c->trig_theta, &pose[2], sizeof pose[2]) != 0) {
+        cs_ik_rotate(&k->active, cosf(pose[2]), sinf(pose[2]), c->rot);
+        c->trig_theta = pose[2];
+        c->trig_ok = 1;
+    }
+    cs_ik_rot(&k->active, pose, c->rot, l);
+    for (i = 0; i < CS_FW_CABLES; i++) {
+        ref[i] = (k->l_home[i] - l[i]) * k->active.cable[i].cpm;
+    }
+}
+
+/* the MOVE knot the tick asked for (one per call; the tick takes it M ticks later) */
 static void produce_reference(cs_core_t *c)
 {
     cs_refbuf_t *rb = &c->rb;
-    const cs_ctl_t *k = &c->ctl;
     uint8_t n = rb->req;
-    float tau, pose[3], l[CS_FW_CABLES];
-    uint8_t i;
+    float tau, pose[3], ref[CS_FW_CABLES];
     CS_BARRIER();
     if (n == rb->done) {
         return;
@@ -378,22 +411,31 @@ static void produce_reference(cs_core_t *c)
     if (rb->req != n) {
         return; /* a tick asked again meanwhile: the next poll takes the newer request */
     }
-    cs_plan_eval(&k->plan, tau, pose);
-    /* sin, cos and the rotated attachments only when theta changes (the same float32 IK) */
-    if (!c->trig_ok || memcmp(&c->trig_theta, &pose[2], sizeof pose[2]) != 0) {
-        cs_ik_rotate(&k->active, cosf(pose[2]), sinf(pose[2]), c->rot);
-        c->trig_theta = pose[2];
-        c->trig_ok = 1;
-    }
-    cs_ik_rot(&k->active, pose, c->rot, l);
-    for (i = 0; i < CS_FW_CABLES; i++) {
-        rb->ref[i] = (k->l_home[i] - l[i]) * k->active.cable[i].cpm;
-    }
-    for (i = 0; i < 3u; i++) {
-        rb->pose[i] = pose[i];
-    }
+    knot_eval(c, &c->ctl.plan, tau, ref, pose);
+    memcpy(rb->ref, ref, sizeof ref);
+    memcpy(rb->pose, pose, sizeof pose);
     CS_BARRIER();
     rb->done = n;
+}
+
+/* MOVE, after its plan: the first knot (tick M) when M > 1, and the end of the motion if it
+ * comes within the ticks 0 .. 2M - 2 that the tick's look-ahead starts beyond (the same float
+ * test as the tick's: (float)j * dt >= t_total) */
+static void prepare_move(cs_core_t *c, cs_move_req_t *mv)
+{
+    const cs_ctl_t *k = &c->ctl;
+    uint8_t m = k->drv.knot_m;
+    uint32_t j;
+    if (m > 1u) {
+        knot_eval(c, &mv->plan, (float)m * k->dt, mv->ref1, mv->pose1);
+    }
+    mv->end_k = CS_K_NONE;
+    for (j = 0; j <= 2u * m - 2u; j++) {
+        if (cs_fkey((float)j * k->dt) >= cs_fkey(mv->plan.t_total)) {
+            mv->end_k = j;
+            break;
+        }
+    }
 }
 
 uint16_t cs_core_rate_hz(const cs_core_t *c)
@@ -434,7 +476,8 @@ static void crc_check_step(cs_core_t *c)
     const cs_config_t *a = &c->ctl.active;
     const cs_ctl_t *k = &c->ctl;
     uint8_t now = (uint8_t)(c->ts.tick & 0xFFu); /* one byte of the tick's counter: atomic */
-    if (!c->main_cfg || now == c->crc_tick) {
+    /* one step per knot interval (M ticks: at most CS_KNOT_HZ_MAX steps a second) */
+    if (!c->main_cfg || (uint8_t)(now - c->crc_tick) < c->main_drv.knot_m) {
         return;
     }
     c->crc_tick = now;
@@ -545,7 +588,10 @@ static void handle(cs_core_t *c, cs_rx_frame_t *f)
         if (code == CS_ERR_OK) {
             /* ARMED: the tick does not move the reference pose, so it can be read here;
              * the tick checks again that the plan starts where it is */
-            code = cs_plan_move(&ctl->active, ctl->pose, &m, &c->mb.req.plan, &field);
+            code = cs_plan_move(&ctl->active, ctl->pose, &m, &c->mb.req.move.plan, &field);
+        }
+        if (code == CS_ERR_OK) {
+            prepare_move(c, &c->mb.req.move);
         }
         if (code != CS_ERR_OK) {
             send_error(c, f->id, f->seq, code, field, CS_CABLE_NONE);
@@ -962,17 +1008,31 @@ static void execute(cs_core_t *c, const cs_inputs_t *in)
         break;
     case CS_MSG_MOVE:
         if (k->state != CS_STATE_ARMED || !k->pose_valid || k->q_count > 0u
-            || memcmp(mb->req.plan.p0, k->pose, sizeof k->pose) != 0) {
+            || memcmp(mb->req.move.plan.p0, k->pose, sizeof k->pose) != 0) {
             code = CS_ERR_BAD_STATE;
         } else {
-            k->plan = mb->req.plan;
+            const cs_move_req_t *mv = &mb->req.move;
+            uint8_t m = k->drv.knot_m;
+            k->plan = mv->plan;
             k->source = CS_SRC_MOVE;
-            k->move_k = 0;
+            k->move_k = 0; /* this tick: the start pose, held */
             k->move_lost = 0;
-            k->tau = 0.0f; /* the first tick's reference: the start pose, held */
+            k->end_k = mv->end_k;
+            /* the look-ahead starts at tick 2M - 2 (advanced to 2M - 1 by this tick) */
+            k->ahead_k = 2u * m - 2u;
+            k->tau = (float)k->ahead_k * k->dt;
             k->tau_f = 1.0f;
+            for (i = 0; i < 2u * CS_KNOT_M_MAX; i++) {
+                k->f_ring[i] = 1.0f;
+            }
+            k->pre_knot = (uint8_t)(m > 1u);
             for (i = 0; i < CS_FW_CABLES; i++) {
                 k->ff[i] = 0.0f;
+                k->seg_end[i] = m > 1u ? mv->ref1[i] : k->ref[i];
+                k->step[i] = 0.0f;
+            }
+            for (i = 0; i < 3u; i++) {
+                k->seg_pose[i] = m > 1u ? mv->pose1[i] : k->pose[i];
             }
             k->state = CS_STATE_MOVING;
         }
@@ -1023,67 +1083,115 @@ static void end_motion(cs_ctl_t *k)
     }
 }
 
-/* A MOVE's reference in MOVING and STOPPING: this tick takes the one the main loop computed
- * for the profile time asked for by the previous tick (the first tick holds the start pose,
- * tau = 0), then asks for the next: tau + dt while MOVING, tau + f dt with the stop factor
- * f falling by df per tick while STOPPING. Not computed in time (main loop overloaded or
- * stalled): an underrun, counted; the reference goes on with its last step (times the stop
- * factor), a category-1 stop starts, and the pose is no longer trusted after the motion
- * (MOVE answers POSE_UNKNOWN until HOME). Bounded: no float division, no IK here. */
+/* A MOVE's reference in MOVING and STOPPING, from knots every M = drv.knot_m ticks (M = 1 up
+ * to 250 Hz: every tick a knot, the profile's own reference) with the reference linear in the
+ * tick index between them. Tick n = jM + 1 .. (j + 1)M belongs to segment j: its first tick
+ * takes the knot at (j + 1)M, which the main loop computed (trapezoid and float32 IK) in the
+ * M ticks since it was asked for, and sets the step (knot - reference) / M; the segment's
+ * ticks add the step, its last one takes the knot itself (no accumulated rounding).
+ *
+ * Interpolation error: a function with |second derivative| <= a_c, interpolated linearly
+ * between samples h apart, is off by at most a_c h^2 / 8 (the chord's error at the middle).
+ * Here h = M dt, and the second time derivative of a cord length along the MOVE (straight
+ * line, theta carried by the same trapezoid) is bounded by
+ *     a_c <= cpm (a_max |dl/ds| + v_max^2 |d2l/ds2|) <= cpm (a_max + v_max^2 (1/l + r s'^2))
+ * (|dl/ds| <= 1 + r |dtheta/ds| for attachment radius r; 1/l from the chord's turning). The
+ * paper's MOVE (v 0.05 m/s, a 0.008 m/s^2, l >= 0.2 m, 50930 counts/m): a_c ~ 1000 counts/s^2,
+ * so at 1 kHz (M = 4, h = 4 ms) the error is below 0.002 count; at a_max = 0.5 m/s^2 (the
+ * benchmark's MOVE) 0.05 count. The trapezoid's jumps of acceleration do not break the bound
+ * (it needs only a bounded second derivative between the samples), nor does the end, where the
+ * last segment is interpolated towards the goal's knot and the tick whose profile time reaches
+ * t_total takes that knot (a step of at most the same bound).
+ *
+ * The profile times run 2M - 1 ticks ahead (ahead_k): tau = k dt while MOVING, tau + f dt
+ * with the stop factor f falling by df per tick while STOPPING (so a stop's ramp starts
+ * 2M - 1 ticks after the request: 1 tick at M = 1, 7 ms at 1 kHz); the tick that reaches
+ * t_total, or f = 0, is the last (end_k), and the knots after it repeat its time. A knot not
+ * computed in time (main loop overloaded or stalled): an underrun, counted; the segment goes
+ * on with the last step (times the stop factor), a category-1 stop starts, and the pose is no
+ * longer trusted after the motion (MOVE answers POSE_UNKNOWN until HOME). Bounded: no float
+ * division, no IK here. */
 static void move_reference(cs_core_t *c)
 {
     cs_ctl_t *k = &c->ctl;
     cs_refbuf_t *rb = &c->rb;
-    float tau = k->tau;
-    uint8_t i, done;
-    if (k->move_k == 0u) {
-        /* tau = 0: the start pose, which the reference holds already (HOME or the last
-         * MOVE's goal, the same float32 IK) */
-    } else if (rb->done == rb->req) {
-        CS_BARRIER();
-        for (i = 0; i < CS_FW_CABLES; i++) {
-            k->ref[i] = rb->ref[i];
+    uint32_t n = k->move_k;
+    uint32_t a;
+    uint8_t m = k->drv.knot_m;
+    uint8_t mask = (uint8_t)(m - 1u);
+    uint8_t i;
+    if (n != 0u) {
+        if ((((uint8_t)n - 1u) & mask) == 0u) { /* a segment's first tick: its end knot */
+            if (k->pre_knot) {
+                k->pre_knot = 0; /* the first knot came with the MOVE */
+            } else if (rb->done == rb->req) {
+                CS_BARRIER();
+                memcpy(k->seg_end, rb->ref, sizeof k->seg_end);
+                memcpy(k->seg_pose, rb->pose, sizeof k->seg_pose);
+            } else {
+                float g = (float)m * k->f_ring[n & (2u * m - 1u)];
+                c->ts.move_underruns++;
+                k->move_lost = 1;
+                if (k->state == CS_STATE_MOVING) {
+                    start_stop(c, CS_STOP_UNDERRUN, 0);
+                }
+                for (i = 0; i < CS_FW_CABLES; i++) {
+                    k->seg_end[i] = k->ref[i] + g * k->stop_vel[i];
+                }
+            }
+            if (m > 1u) {
+                for (i = 0; i < CS_FW_CABLES; i++) {
+                    k->step[i] = (k->seg_end[i] - k->ref[i]) * k->drv.inv_knot_m;
+                }
+            }
         }
-        for (i = 0; i < 3u; i++) {
-            k->pose[i] = rb->pose[i];
-        }
-    } else {
-        c->ts.move_underruns++;
-        k->move_lost = 1;
-        if (k->state == CS_STATE_MOVING) {
-            start_stop(c, CS_STOP_UNDERRUN, 0);
-        }
-        for (i = 0; i < CS_FW_CABLES; i++) {
-            k->ref[i] += k->tau_f * k->stop_vel[i];
+        if (((uint8_t)n & mask) == 0u || n == k->end_k) {
+            memcpy(k->ref, k->seg_end, sizeof k->ref);
+            memcpy(k->pose, k->seg_pose, sizeof k->pose);
+        } else {
+            for (i = 0; i < CS_FW_CABLES; i++) {
+                k->ref[i] += k->step[i];
+            }
         }
     }
     if (k->state == CS_STATE_STOPPING) {
-        k->stop_f = k->tau_f; /* the factor of this tick's step */
+        k->stop_f = k->f_ring[n & (2u * m - 1u)]; /* the factor of this tick's step */
     }
-    k->move_k++;
-    done = (uint8_t)(cs_fkey(tau) >= cs_fkey(k->plan.t_total)
-                     || (k->state == CS_STATE_STOPPING && !(cs_fkey(k->stop_f) > 0)));
-    if (done) {
+    if (n == k->end_k) {
         if (k->move_lost) {
             k->pose_valid = 0;
         }
         end_motion(k);
         return;
     }
-    if (k->state == CS_STATE_STOPPING) {
-        float f = k->stop_f - k->stop_df;
-        if (cs_fkey(f) < 0) {
-            f = 0.0f;
+    k->move_k = n + 1u;
+    /* the look-ahead: the profile time of tick ahead_k + 1 */
+    a = ++k->ahead_k;
+    if (k->end_k == CS_K_NONE) {
+        if (k->state == CS_STATE_STOPPING) {
+            float f = k->tau_f - k->stop_df;
+            if (cs_fkey(f) < 0) {
+                f = 0.0f;
+            }
+            k->tau_f = f;
+            k->tau = k->tau + f * k->dt;
+            if (!(cs_fkey(f) > 0)) {
+                k->end_k = a;
+            }
+        } else {
+            k->tau_f = 1.0f;
+            k->tau = (float)a * k->dt;
         }
-        k->tau_f = f;
-        k->tau = tau + f * k->dt;
-    } else {
-        k->tau_f = 1.0f;
-        k->tau = (float)k->move_k * k->dt;
+        if (cs_fkey(k->tau) >= cs_fkey(k->plan.t_total)) {
+            k->end_k = a;
+        }
     }
-    rb->tau = k->tau;
-    CS_BARRIER();
-    rb->req = (uint8_t)(rb->req + 1u);
+    k->f_ring[a & (2u * m - 1u)] = k->tau_f;
+    if (((uint8_t)a & mask) == 0u) { /* a knot: ask the main loop for it */
+        rb->tau = k->tau;
+        CS_BARRIER();
+        rb->req = (uint8_t)(rb->req + 1u);
+    }
 }
 
 /* the reference of this tick (ARMED holds it; MOVING follows the MOVE or the queue;

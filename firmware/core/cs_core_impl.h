@@ -49,6 +49,9 @@
 #error "CS_PWM_LEVELS_MAX must be 1..32767"
 #endif
 
+/* largest MOVE knot interval (ticks): 8 at 2 kHz (cs_knot_m) */
+#define CS_KNOT_M_MAX 8u
+
 #if defined(__GNUC__)
 #define CS_BARRIER() __asm__ __volatile__("" ::: "memory")
 #else
@@ -72,6 +75,8 @@ typedef struct {
     uint16_t adc_max[CS_FW_CABLES];   /* largest ADC reading within i_limit (over-current
                                          when above), exactly the float test it replaces */
     uint16_t rate_u16;                /* rate_hz rounded (the layer's timer), 0: out of range */
+    uint8_t knot_m;                   /* MOVE knot interval, ticks (a power of two, cs_knot_m) */
+    float inv_knot_m;                 /* 1 / knot_m (exact) */
 } cs_derived_t;
 
 /* HOME as the main loop prepares it: the IK lengths at the pose and the cord-length range in
@@ -83,9 +88,10 @@ typedef struct {
     uint8_t code, cable;              /* CS_ERR_RANGE and its cable, or CS_ERR_OK */
 } cs_home_t;
 
-/* The MOVE's reference, computed by the main loop one tick ahead (cs_core_poll) for the
- * profile time the tick asked for; the tick takes it when `done` equals `req`, else it counts
- * an underrun and stops (category 1). */
+/* A knot of the MOVE's reference, computed by the main loop (cs_core_poll) for the profile
+ * time the tick asked for, M = knot_m ticks ahead of the segment that needs it (M ticks of
+ * main-loop time per knot); the tick takes it when `done` equals `req`, else it counts an
+ * underrun and stops (category 1). */
 typedef struct {
     volatile uint8_t req;         /* tick: number of the last request (after tau) */
     volatile uint8_t done;        /* main loop: number of the request computed (after ref) */
@@ -114,6 +120,15 @@ typedef struct {
     float s1, s2;       /* path parameter at the end of the first and second phases */
 } cs_plan_t;
 
+/* MOVE as the main loop prepares it: the plan, and (knot interval M > 1) the first knot, at
+ * tick M, which the tick needs from its first step on */
+typedef struct {
+    cs_plan_t plan;
+    float ref1[CS_FW_CABLES];
+    float pose1[3];
+    uint32_t end_k;               /* first tick 1..2M-2 whose profile time is >= t_total, or 0 */
+} cs_move_req_t;
+
 typedef struct {
     float ref[CS_FW_CABLES]; /* counts from home */
     float ff[CS_FW_CABLES];  /* feed-forward, PWM levels */
@@ -137,7 +152,7 @@ typedef struct {
     union {
         cs_home_t home;
         cs_msg_arm_t arm;
-        cs_plan_t plan;
+        cs_move_req_t move;
         cs_msg_stream_points_t stream;
         uint32_t crc; /* CONFIG_COMMIT: the staged configuration's CRC-32 */
     } req;
@@ -173,11 +188,18 @@ typedef struct { /* written by the tick only */
     float prev_ref[CS_FW_CABLES];   /* reference of the previous tick (its step: a stop) */
     float ff[CS_FW_CABLES];         /* feed-forward, levels */
     float integ[CS_FW_CABLES];      /* sum of the count errors */
-    /* MOVE */
+    /* MOVE: knots every M = drv.knot_m ticks, linear between them (cs_core.c, move_reference) */
     cs_plan_t plan;
-    uint32_t move_k;                /* ticks since the MOVE started */
-    float tau;                      /* profile time of the reference asked for the next tick */
+    uint32_t move_k;                /* ticks since the MOVE started (this tick's index) */
+    uint32_t ahead_k;               /* index of the profile time below: 2M - 1 ticks ahead */
+    uint32_t end_k;                 /* index of the tick that ends the motion, 0: not known */
+    float tau;                      /* profile time at ahead_k */
     float tau_f;                    /* and its stop factor (1 while MOVING) */
+    float f_ring[CS_KNOT_M_MAX * 2u]; /* stop factor of ticks ahead_k - 2M + 1 .. ahead_k */
+    float seg_end[CS_FW_CABLES];    /* knot that ends the current segment, counts from home */
+    float seg_pose[3];              /* and its pose */
+    float step[CS_FW_CABLES];       /* reference step per tick within the segment */
+    uint8_t pre_knot;               /* seg_end holds the first knot (from the MOVE request) */
     /* category-1 stop */
     float stop_f, stop_df;
     float stop_vel[CS_FW_CABLES];   /* counts per tick at the stop's start (streams) */

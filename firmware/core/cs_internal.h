@@ -44,6 +44,10 @@ uint8_t cs_plan_move(const cs_config_t *cfg, const float p0[3], const cs_msg_mov
                      cs_plan_t *plan, uint8_t *field);
 void cs_plan_eval(const cs_plan_t *plan, float tau, float pose[3]);
 int16_t cs_round_half_even(float u);
+/* the MOVE's knot interval (ticks) at a control rate: knots at CS_KNOT_HZ_MAX or below */
+#define CS_KNOT_HZ_MAX 250.0f
+uint8_t cs_knot_m(float rate_hz);
+#define CS_K_NONE 0xFFFFFFFFu /* cs_ctl_t.end_k: not known yet */
 int16_t cs_pi_step(float kp, float ki, float levels, float e, float ff, float *integ);
 
 /* Order of non-NaN floats as signed integers (sign-magnitude to two's complement; -0 and +0

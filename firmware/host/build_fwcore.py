@@ -51,7 +51,7 @@ typedef struct {
 } cs_config_t;
 typedef struct {
     float dt; float rate_hz; float levels[4]; float inv_cpm[4]; uint32_t hb_ticks;
-    uint16_t adc_max[4]; uint16_t rate_u16;
+    uint16_t adc_max[4]; uint16_t rate_u16; uint8_t knot_m; float inv_knot_m;
 } cs_derived_t;
 typedef struct {
     float p0[3]; float goal[3]; float dir[2]; float slope; float dist; float a;
@@ -62,7 +62,7 @@ typedef struct {
     uint8_t configured, homed, pose_valid; uint8_t source;
     uint32_t active_crc; cs_config_t active; float dt; uint32_t hb_ticks; uint32_t hb_count;
     float l_home[4]; int32_t home_counts[4]; float pose[3]; float ref[4]; float ff[4];
-    float integ[4]; cs_plan_t plan; uint32_t move_k; float stop_f;
+    float integ[4]; cs_plan_t plan; uint32_t move_k; uint32_t end_k; float stop_f;
     cs_derived_t drv; int32_t cnt_lo[4], cnt_hi[4];
     uint8_t q_count; uint32_t q_tick; int16_t pwm[4]; uint8_t enable;
     ...;
@@ -101,6 +101,7 @@ uint32_t cs_crc32_update(uint32_t crc, const uint8_t *p, size_t n);
 uint32_t cs_config_crc(const cs_config_t *cfg);
 void cs_config_derive(const cs_config_t *cfg, cs_derived_t *d);
 uint8_t cs_config_apply(cs_core_t *c, const cs_config_t *cfg, uint8_t *field, uint8_t *cable);
+uint8_t cs_knot_m(float rate_hz);
 void cs_ik(const cs_config_t *cfg, const float pose[3], float l[4]);
 uint8_t cs_plan_move(const cs_config_t *cfg, const float p0[3], const cs_msg_move_t *m,
                      cs_plan_t *plan, uint8_t *field);
