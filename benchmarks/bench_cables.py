@@ -12,7 +12,8 @@
    loop, metrics; the rest is load, setup, post). Target: 8 cables at >= 500x real time.
 3. How the cost grows with n (4 ... 10): microseconds per pose of the kernel over random
    poses (each pose from scratch) and along paper-sim's path (warm-started from pose to
-   pose), and the active-set iterations per pose.
+   pose), and the iterations per pose (null-space active-set iterations; on cold poses one
+   for the pair scan plus one per basis of the minimum-tension dual simplex).
 
 Nothing is asserted: the script prints each figure, its target and PASS/FAIL.
 """

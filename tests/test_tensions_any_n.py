@@ -376,3 +376,121 @@ def test_specialised_loop_matches_the_generic_loop(n):
     finally:
         loop._RUNS[STATE.size(n)] = original
     np.testing.assert_array_equal(res.pose, again.pose)
+
+
+# --------------------------------------------------------------------------------------------
+# cold poses in tension space (the pair scan for margin and closure, the dual simplex for the
+# minimum tension): every pose from scratch, against HiGHS
+# --------------------------------------------------------------------------------------------
+
+def cold_kernel(rig, poses, wrenches, method="min", lo=None, hi=None):
+    from cablescaffold.model.kernels import METHOD_CODES
+    from cablescaffold.model.tension_lp import tensions_batch
+
+    lo = rig.t_min if lo is None else np.asarray(lo, float)
+    hi = rig.t_max if hi is None else np.asarray(hi, float)
+    N, n = len(poses), rig.n
+    T = np.empty((N, n))
+    out = SimpleNamespace(feasible=np.empty(N, bool), wrench_closure=np.empty(N, bool),
+                          reason=np.empty(N, np.int64), margin=np.empty(N),
+                          iters=np.empty(N, np.int64), tensions=T)
+    tensions_batch(np.ascontiguousarray(poses, float),
+                   np.ascontiguousarray(np.broadcast_to(wrenches, (N, 3)), float),
+                   rig.anchors, rig.attachments, lo, hi, METHOD_CODES[method],
+                   np.zeros((1, n)), True, False, T, out.feasible, out.wrench_closure,
+                   out.reason, out.margin, out.iters)
+    return out
+
+
+def assert_matches_highs(rig, poses, wr, res, ref, lo, hi):
+    for k in range(len(poses)):
+        if int(ref.reason[k]) == 4:
+            assert int(res.reason[k]) == 4
+            continue
+        assert close(res.margin[k], ref.margin[k]), (k, res.margin[k], ref.margin[k])
+        if abs(ref.margin[k] + S.TENSION_TOL) > VERDICT_BAND:
+            assert bool(res.feasible[k]) == bool(ref.feasible[k])
+            assert int(res.reason[k]) == int(ref.reason[k])
+        assert bool(res.wrench_closure[k]) == bool(ref.wrench_closure[k])
+        if res.feasible[k] and ref.feasible[k]:
+            assert close(res.tensions[k].sum(), ref.tensions[k].sum())
+    f = res.feasible
+    W = structure_matrix(rig, poses)
+    resid = np.einsum("...ij,...j->...i", W, res.tensions) + wr
+    assert np.all(np.abs(resid[f]) <= EQ_TOL)
+    assert np.all(res.tensions[f] >= lo) and np.all(res.tensions[f] <= hi)
+
+
+@settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(n=st.integers(5, 10), seed=st.integers(0, 2**32 - 1))
+def test_cold_poses_against_highs(n, seed):
+    rig, poses, wr = random_case(n, seed, count=12)
+    res = cold_kernel(rig, poses, wr)
+    ref = highs(rig, poses, wr)
+    assert_matches_highs(rig, poses, wr, res, ref, rig.t_min, rig.t_max)
+    mid = cold_kernel(rig, poses, wr, method="mid")
+    np.testing.assert_array_equal(mid.margin, res.margin)
+    d = np.min(np.minimum(mid.tensions - rig.t_min, rig.t_max - mid.tensions), -1)
+    np.testing.assert_allclose(d, mid.margin, rtol=0, atol=1e-9)
+
+
+@pytest.mark.parametrize("n", [5, 6, 8], ids=["n5", "n6", "n8"])
+@pytest.mark.parametrize("width", [0.3, 1.0, 4.0])
+def test_cold_poses_with_narrow_bounds(n, width):
+    """Bounds a few newtons wide: margins near the half-width (a cable's other bound in the
+    margin program), many infeasible poses, minimum tensions at upper bounds."""
+    rig = rig_with_cables(n)
+    rng = np.random.default_rng(17 * n)
+    poses = np.column_stack([rng.uniform(0.12, 0.48, 40), rng.uniform(0.05, 0.65, 40),
+                             rng.uniform(-0.5, 0.5, 40)])
+    lo = np.full(n, 0.5)
+    hi = lo + width
+    wr = rig.weight * (1.0 + 3.0 * rng.uniform(size=(40, 1)))
+    res = cold_kernel(rig, poses, wr, lo=lo, hi=hi)
+    ref = highs(rig, poses, wr, lo=lo, hi=hi)
+    assert_matches_highs(rig, poses, wr, res, ref, lo, hi)
+
+
+def test_cold_and_warm_batches_agree_on_many_poses():
+    """1e4 random poses on the 8-cable rig: from scratch and with warm starts, the same
+    margins, verdicts and objectives."""
+    rig = rig_with_cables(8)
+    rng = np.random.default_rng(8)
+    poses = np.column_stack([rng.uniform(0.12, 0.48, 10_000), rng.uniform(0.05, 0.65, 10_000),
+                             rng.uniform(-0.5, 0.5, 10_000)])
+    cold = cold_kernel(rig, poses, rig.weight)
+    warm = S.tensions(rig, poses)
+    np.testing.assert_array_equal(cold.feasible, warm.feasible)
+    np.testing.assert_array_equal(cold.wrench_closure, warm.wrench_closure)
+    np.testing.assert_allclose(cold.margin, warm.margin, rtol=REL, atol=FLOOR)
+    f = cold.feasible
+    np.testing.assert_allclose(cold.tensions[f].sum(-1), warm.tensions[f].sum(-1), rtol=REL,
+                               atol=FLOOR)
+    sub = slice(0, 10_000, 100)
+    ref = highs(rig, poses[sub], rig.weight)
+    assert_matches_highs(rig, poses[sub], rig.weight,
+                         SimpleNamespace(**{k: getattr(cold, k)[sub] for k in
+                                            ("feasible", "wrench_closure", "reason", "margin",
+                                             "tensions")}),
+                         ref, rig.t_min, rig.t_max)
+
+
+@pytest.mark.parametrize("seed", [0, 3, 34])
+def test_warm_margin_check_respects_the_other_bound(seed):
+    """Unequal narrow bounds: a warm margin vertex whose cable at distance s from one bound
+    would cross the other (s above its half-width) is refused, so the max-margin tensions
+    keep their distance to the bounds equal to the margin, and the margin matches HiGHS."""
+    rng = np.random.default_rng(seed)
+    n = 5 + seed % 2
+    rig = random_rig(n, rng)
+    lo = rng.uniform(0.0, 2.0, n)
+    rig.t_min, rig.t_max = lo, lo + rng.uniform(0.2, 6.0, n)
+    poses = np.column_stack([rng.uniform(0.1, 0.5, 2000), rng.uniform(0.05, 0.65, 2000),
+                             rng.uniform(-0.6, 0.6, 2000)])
+    res = S.tensions(rig, poses, method="mid")  # warm starts along the batch
+    f = res.feasible
+    d = np.min(np.minimum(res.tensions - rig.t_min, rig.t_max - res.tensions), -1)
+    np.testing.assert_allclose(d[f], res.margin[f], rtol=0, atol=1e-9)
+    sub = np.flatnonzero(f)[::40]
+    ref = highs(rig, poses[sub], rig.weight)
+    assert all(close(a, b) for a, b in zip(res.margin[sub], ref.margin, strict=True))

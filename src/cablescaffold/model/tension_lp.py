@@ -37,6 +37,14 @@ to the bound exactly). Along a trajectory each program starts from the previous 
 optimal working set when that vertex is still feasible (a warm start: most poses then cost one
 factorisation and one multiplier check).
 
+A pose with no warm start is first tried in tension space, without the null space: the
+margin and the closure verdict from a scan of the pairs of columns of ``W`` (the dual of the
+margin program, whose optimum lies at a facet normal ``W_a x W_b`` of the available wrench
+set: the hyperplane-shifting method), the max-margin tensions from the minimiser's 3 x 3
+basis, and the minimum-tension program by a bounded-variable dual simplex with a 3 x 3 basis
+started from the previous pose's optimal basis (section "Cold poses" below). Whatever that
+cannot settle with certainty goes the null-space way.
+
 Cables whose null-space row vanishes (``|N_i| <= NULL_RTOL``) have their tension fixed by the
 statics, as in the n = 4 kernel: they leave the programs and give reasons 2 and 3.
 All inputs SI, float64; no Python objects in the loops; work arrays allocated once per batch.
@@ -496,6 +504,10 @@ def _margin_fast(W, w, lo, hi, cab, side, na, mark, M, rhs, sol, t):
         i = f1 if q == 0 else f2
         if sol[q] < lo[i] + s - tol or sol[q] > hi[i] - s + tol:
             return False, 0.0
+    for a in range(na):  # an active cable's other bound (s above its half-width)
+        i = cab[a]
+        if not s <= 0.5 * (hi[i] - lo[i]) + tol:
+            return False, 0.0
     # multipliers: y = alpha (W_f1 x W_f2); lower-active mu_i = -alpha g_i, upper nu_i = alpha
     # g_i, g = W^T (W_f1 x W_f2), with sum mu + sum nu = 1
     y0 = W[1, f1] * W[2, f2] - W[2, f1] * W[1, f2]
@@ -613,6 +625,333 @@ def _closure_fast(W, tc, M, rhs, sol):
         if not tc[i] > CLOSURE_TOL:
             ok = False
     return ok
+
+
+# --------------------------------------------------------------------------------------------
+# Cold poses in tension space (no null space, no QR): the margin and the closure verdict from
+# the dual of the margin program over the vertices of its feasible set, and the minimum-
+# tension program by a bounded-variable dual simplex with a 3 x 3 basis. Anything uncertain
+# (nearly parallel columns, a degenerate optimum, a verdict near its threshold, a cable that
+# may be fixed by the statics, an iteration limit) goes the null-space way above instead.
+#
+# The margin. The dual of max s s.t. W t = -w, lo + s <= t <= hi - s is, with g_i = W_i . y,
+#   s* = min over y != 0 of (sum_i |g_i| h_i - y . (w + W c)) / sum_i |g_i|
+# (c = (lo + hi) / 2, h = (hi - lo) / 2): the quotient of two functions linear on each cell
+# of the arrangement {g_i = 0}, so its minimum lies on a line where two g_i vanish,
+# y = +-(W_a x W_b) (the facets of the available wrench set, a zonotope: Bouchard, Gosselin &
+# Moore, "On the ability of a cable-driven robot to generate a prescribed set of wrenches",
+# ASME J. Mechanisms Robotics 2(1), 2010, the hyperplane-shifting method; Gouttefarde & Krut,
+# "Characterization of parallel manipulator available wrench set facets", ARK 2010). Every
+# pair and both signs of y give an upper bound (weak duality), the least is s* (strong
+# duality), the sign of the minimiser says which cables sit at which bound, and the vertex of
+# that basis (one 3 x 3 system, _margin_fast) gives the max-margin tensions, checked primal
+# feasible.
+#
+# The closure. The same with w = 0, lo = 0, hi = 1 gives s_box = max s s.t. W t = 0,
+# s <= t <= 1 - s, and the closure program's optimum s_c (t >= s, sum t <= 1) satisfies
+# s_box / n <= s_c <= s_box: a verdict without a program unless s_box lies in
+# [CLOSURE_TOL, n CLOSURE_TOL].
+# --------------------------------------------------------------------------------------------
+
+_PAIR_RTOL = 1e-6  # |W_a x W_b| below this times |W_a| |W_b| (and not 0): no certain answer
+
+
+@njit(cache=True, error_model="numpy")
+def _pair_scan(W, w, lo, hi, v, res):
+    """Scan the pairs of columns of ``W``. ``res`` (8,) receives: s* (the margin), a, b, the
+    orientation (+-1) of the minimiser, s_box, its pair a, b and orientation. Returns False
+    when a nearly parallel pair (or a plane holding every column) leaves the answer
+    uncertain."""
+    n = W.shape[1]
+    for r in range(3):
+        acc = w[r]
+        for i in range(n):
+            acc += W[r, i] * (0.5 * (lo[i] + hi[i]))
+        v[r] = acc
+    best = np.inf
+    bbox = np.inf
+    ba = bb = -1
+    bo = 1.0
+    xa = xb = -1
+    xo = 1.0
+    for a in range(n - 1):
+        wa0 = W[0, a]
+        wa1 = W[1, a]
+        wa2 = W[2, a]
+        na = wa0 * wa0 + wa1 * wa1 + wa2 * wa2
+        for b in range(a + 1, n):
+            wb0 = W[0, b]
+            wb1 = W[1, b]
+            wb2 = W[2, b]
+            y0 = wa1 * wb2 - wa2 * wb1
+            y1 = wa2 * wb0 - wa0 * wb2
+            y2 = wa0 * wb1 - wa1 * wb0
+            yy = y0 * y0 + y1 * y1 + y2 * y2
+            if yy == 0.0:
+                continue  # parallel columns: the same plane as the pairs (a, c) and (b, c)
+            nb = wb0 * wb0 + wb1 * wb1 + wb2 * wb2
+            if not yy > (_PAIR_RTOL * _PAIR_RTOL) * na * nb:
+                return False
+            S = 0.0
+            H = 0.0
+            sg = 0.0
+            for i in range(n):
+                if i == a or i == b:
+                    continue
+                g = y0 * W[0, i] + y1 * W[1, i] + y2 * W[2, i]
+                ag = abs(g)
+                S += ag
+                H += ag * (0.5 * (hi[i] - lo[i]))
+                sg += g
+            if not S > 0.0:
+                return False
+            yv = y0 * v[0] + y1 * v[1] + y2 * v[2]
+            s = (H - abs(yv)) / S
+            if s < best:
+                best = s
+                ba = a
+                bb = b
+                bo = 1.0 if yv >= 0.0 else -1.0
+            sb = 0.5 * (1.0 - abs(sg) / S)
+            if sb < bbox:
+                bbox = sb
+                xa = a
+                xb = b
+                xo = 1.0 if sg >= 0.0 else -1.0
+    if ba < 0 or not np.isfinite(best):
+        return False
+    res[0] = best
+    res[1] = ba
+    res[2] = bb
+    res[3] = bo
+    res[4] = bbox
+    res[5] = xa
+    res[6] = xb
+    res[7] = xo
+    return True
+
+
+@njit(cache=True, error_model="numpy")
+def _pair_basis(W, a, b, orient, cab, side):
+    """The margin basis of the pair (a, b) and orientation: every other cable at its lower
+    bound where ``orient g_i > 0`` (``g = (W_a x W_b)^T W``), else at its upper bound."""
+    n = W.shape[1]
+    y0 = W[1, a] * W[2, b] - W[2, a] * W[1, b]
+    y1 = W[2, a] * W[0, b] - W[0, a] * W[2, b]
+    y2 = W[0, a] * W[1, b] - W[1, a] * W[0, b]
+    k = 0
+    for i in range(n):
+        if i == a or i == b:
+            continue
+        g = orient * (y0 * W[0, i] + y1 * W[1, i] + y2 * W[2, i])
+        cab[k] = i
+        side[k] = 0 if g >= 0.0 else 1
+        k += 1
+
+
+@njit(cache=True, error_model="numpy")
+def _unfixed(W, G):
+    """True when no cable can be fixed by the statics: every leverage ``W_i^T (W W^T)^-1 W_i``
+    (1 - |N_i|^2) clearly below 1. ``G`` = W W^T."""
+    n = W.shape[1]
+    a, b, c = G[0, 0], G[0, 1], G[0, 2]
+    e, f, k = G[1, 1], G[1, 2], G[2, 2]
+    A0 = e * k - f * f
+    A1 = c * f - b * k
+    A2 = b * f - c * e
+    B1 = a * k - c * c
+    B2 = b * c - a * f
+    C2 = a * e - b * b
+    det = a * A0 + b * A1 + c * A2
+    if not det > 0.0:
+        return False
+    for i in range(n):
+        x0, x1, x2 = W[0, i], W[1, i], W[2, i]
+        q = (A0 * x0 * x0 + B1 * x1 * x1 + C2 * x2 * x2
+             + 2.0 * (A1 * x0 * x1 + A2 * x0 * x2 + B2 * x1 * x2)) / det
+        if not q < 1.0 - 1e-6:
+            return False
+    return True
+
+
+@njit(cache=True, error_model="numpy")
+def _min_dual(W, w, lo, hi, B, side, isb, dj, Mi, xb, t, maxit, nit):
+    """min sum t s.t. W t = -w, lo <= t <= hi by the dual simplex method for bounded variables
+    (every basis is dual feasible once each nonbasic cable sits at the bound its reduced cost
+    asks for: Koberstein, "The dual simplex method, techniques for a fast and stable
+    implementation", PhD thesis, Paderborn 2005), from the basic cables ``B`` (3,),
+    each iteration re-solved from its 3 x 3 basis ``W_B``. Fills ``t`` and ``side`` (0 lower,
+    1 upper, nonbasic cables); returns the iterations, or -1 singular basis, -2 infeasible,
+    -3 iteration limit; ``nit[0]`` the bases solved."""
+    n = W.shape[1]
+    nit[0] = 0
+    for i in range(n):
+        isb[i] = False
+    for q in range(3):
+        isb[B[q]] = True
+    for it in range(maxit):
+        b0, b1, b2 = B[0], B[1], B[2]
+        a, bb, c = W[0, b0], W[0, b1], W[0, b2]
+        d, e, f = W[1, b0], W[1, b1], W[1, b2]
+        g, h, k = W[2, b0], W[2, b1], W[2, b2]
+        A0 = e * k - f * h
+        A1 = f * g - d * k
+        A2 = d * h - e * g
+        det = a * A0 + bb * A1 + c * A2
+        n0 = math.sqrt(a * a + d * d + g * g)
+        n1 = math.sqrt(bb * bb + e * e + h * h)
+        n2 = math.sqrt(c * c + f * f + k * k)
+        if not abs(det) > 1e-9 * n0 * n1 * n2:
+            return -1
+        nit[0] = it + 1
+        inv = 1.0 / det
+        Mi[0, 0] = A0 * inv
+        Mi[0, 1] = (c * h - bb * k) * inv
+        Mi[0, 2] = (bb * f - c * e) * inv
+        Mi[1, 0] = A1 * inv
+        Mi[1, 1] = (a * k - c * g) * inv
+        Mi[1, 2] = (c * d - a * f) * inv
+        Mi[2, 0] = A2 * inv
+        Mi[2, 1] = (bb * g - a * h) * inv
+        Mi[2, 2] = (a * e - bb * d) * inv
+        # W_B^T y = 1: y = Mi^T 1
+        y0 = Mi[0, 0] + Mi[1, 0] + Mi[2, 0]
+        y1 = Mi[0, 1] + Mi[1, 1] + Mi[2, 1]
+        y2 = Mi[0, 2] + Mi[1, 2] + Mi[2, 2]
+        r0 = -w[0]
+        r1 = -w[1]
+        r2 = -w[2]
+        for j in range(n):
+            if isb[j]:
+                continue
+            dd = 1.0 - (W[0, j] * y0 + W[1, j] * y1 + W[2, j] * y2)
+            dj[j] = dd
+            if dd > 1e-12:
+                side[j] = 0
+            elif dd < -1e-12:
+                side[j] = 1
+            tj = lo[j] if side[j] == 0 else hi[j]
+            t[j] = tj
+            r0 -= W[0, j] * tj
+            r1 -= W[1, j] * tj
+            r2 -= W[2, j] * tj
+        xb[0] = Mi[0, 0] * r0 + Mi[0, 1] * r1 + Mi[0, 2] * r2
+        xb[1] = Mi[1, 0] * r0 + Mi[1, 1] * r1 + Mi[1, 2] * r2
+        xb[2] = Mi[2, 0] * r0 + Mi[2, 1] * r1 + Mi[2, 2] * r2
+        rq = -1
+        worst = 0.0
+        below = False
+        for q in range(3):
+            i = B[q]
+            ptol = 1e-13 * (1.0 + abs(lo[i]) + abs(hi[i]))
+            if xb[q] < lo[i] - ptol and lo[i] - xb[q] > worst:
+                worst = lo[i] - xb[q]
+                rq = q
+                below = True
+            elif xb[q] > hi[i] + ptol and xb[q] - hi[i] > worst:
+                worst = xb[q] - hi[i]
+                rq = q
+                below = False
+        if rq < 0:
+            for q in range(3):
+                i = B[q]
+                t[i] = min(max(xb[q], lo[i]), hi[i])
+            return it
+        # ratio test on row rq of W_B^-1 W_N
+        m0, m1, m2 = Mi[rq, 0], Mi[rq, 1], Mi[rq, 2]
+        mn = math.sqrt(m0 * m0 + m1 * m1 + m2 * m2)
+        jq = -1
+        best = np.inf
+        bal = 0.0
+        for j in range(n):
+            if isb[j]:
+                continue
+            al = m0 * W[0, j] + m1 * W[1, j] + m2 * W[2, j]
+            wn = math.sqrt(W[0, j] * W[0, j] + W[1, j] * W[1, j] + W[2, j] * W[2, j])
+            if not abs(al) > 1e-11 * mn * wn:
+                continue
+            up = side[j] == 0
+            if below:
+                ok = (al < 0.0) if up else (al > 0.0)
+            else:
+                ok = (al > 0.0) if up else (al < 0.0)
+            if not ok:
+                continue
+            ratio = abs(dj[j]) / abs(al)
+            if ratio < best or (ratio == best and abs(al) > bal):
+                best = ratio
+                bal = abs(al)
+                jq = j
+        if jq < 0:
+            return -2
+        i = B[rq]
+        isb[i] = False
+        side[i] = 0 if below else 1
+        isb[jq] = True
+        B[rq] = jq
+    return -3
+
+
+@njit(cache=True, error_model="numpy")
+def _basics_of(cab, na, mark, B):
+    """The three cables not in ``cab[:na]`` into ``B`` (left alone unless exactly three)."""
+    n = mark.shape[0]
+    for i in range(n):
+        mark[i] = 0
+    for a in range(na):
+        mark[cab[a]] = 1
+    k = 0
+    for i in range(n):
+        if mark[i] == 0:
+            k += 1
+    if k != 3:
+        return
+    k = 0
+    for i in range(n):
+        if mark[i] == 0:
+            B[k] = i
+            k += 1
+
+
+@njit(cache=True, error_model="numpy")
+def _cold_margin(W, w, lo, hi, G, v, res, cab, side, mark, M, rhs, sol, tm):
+    """The margin of a pose in tension space (see above). Returns (code, s, f): code 1 done
+    (``tm`` the max-margin tensions, ``cab``/``side`` its basis, ``res`` the scan), 0 go the
+    null-space way."""
+    n = W.shape[1]
+    # rank and finiteness, with room on the null-space path's test (its own round-off)
+    scale = 0.0
+    for r in range(3):
+        for q in range(r, 3):
+            acc = 0.0
+            for i in range(n):
+                acc += W[r, i] * W[q, i]
+            G[r, q] = acc
+            G[q, r] = acc
+        for i in range(n):
+            scale = max(scale, abs(W[r, i]))
+    if not (np.isfinite(scale) and np.isfinite(w[0] + w[1] + w[2])):
+        return 0, 0.0, False
+    det = (G[0, 0] * (G[1, 1] * G[2, 2] - G[1, 2] * G[2, 1])
+           - G[0, 1] * (G[1, 0] * G[2, 2] - G[1, 2] * G[2, 0])
+           + G[0, 2] * (G[1, 0] * G[2, 1] - G[1, 1] * G[2, 0]))
+    if not (det > 0.0 and math.sqrt(det) > 1e3 * NULL_RTOL * max(scale ** 3, 1e-300)):
+        return 0, 0.0, False
+    if not _pair_scan(W, w, lo, hi, v, res):
+        return 0, 0.0, False
+    a = int(res[1])
+    b = int(res[2])
+    _pair_basis(W, a, b, res[3], cab, side)
+    ok, s = _margin_fast(W, w, lo, hi, cab, side, n - 2, mark, M, rhs, sol, tm)
+    if not ok:
+        return 0, 0.0, False
+    sc = max(1.0, abs(res[0]))
+    if not abs(s - res[0]) <= 1e-11 * sc:
+        return 0, 0.0, False
+    f = s >= -TENSION_TOL
+    if not f and not _unfixed(W, G):
+        return 0, 0.0, False  # reasons 2 and 3 need the null space
+    return 1, s, f
 
 
 @njit(cache=True, error_model="numpy")
@@ -735,7 +1074,8 @@ def tensions_batch(poses, wrenches, anchors, attachments, lo, hi, method, prevs,
     motion check: no minimum-tension program; ``T`` may be a (1, n) placeholder). ``warm``:
     start each pose from the previous pose's optimal vertices (along a path). Fills
     feasible, closure (N,) bool, reason (N,) int (statics.REASONS), margin (N,) N, and
-    ``iters`` (N,) int, the active-set iterations spent (0: every warm check held)."""
+    ``iters`` (N,) int, the iterations spent: null-space active-set iterations, plus one for a
+    pair scan and one per dual-simplex basis on cold poses (0: every warm check held)."""
     N = poses.shape[0]
     n = anchors.shape[0]
     r = n - 3
@@ -793,6 +1133,25 @@ def tensions_batch(poses, wrenches, anchors, attachments, lo, hi, method, prevs,
     am_ok = False
     al_ok = False
     tc_ok = False
+    # cold poses in tension space: the pair scan's results, the minimum-tension basis (kept
+    # from pose to pose: the dual simplex's start) and its work arrays
+    vv = np.empty(3)
+    scan = np.empty(8)
+    mB = np.empty(3, np.int64)
+    mB[0] = 0
+    mB[1] = 1
+    mB[2] = 2
+    mside = np.zeros(n, np.int64)
+    isb = np.zeros(n, np.bool_)
+    dj = np.empty(n)
+    Mi = np.empty((3, 3))
+    xb3 = np.empty(3)
+    nit = np.zeros(1, np.int64)
+    zero3 = np.zeros(3)
+    lo0 = np.zeros(n)
+    hi1 = np.ones(n)
+    bx_cab = np.zeros(d, np.int64)
+    bx_side = np.zeros(d, np.int64)
     # warm checks pay along a path; over unrelated poses they fail: tried while they mostly
     # hold (a running success rate), else once every 16 poses
     rate = 1.0
@@ -814,11 +1173,23 @@ def tensions_batch(poses, wrenches, anchors, attachments, lo, hi, method, prevs,
             fast = fast and s >= -TENSION_TOL
         if rank_ok and am_ok:
             rate = 0.9 * rate + (0.1 if fast else 0.0)
+        cold = 0
+        if not fast:
+            cold, s, f = _cold_margin(W, wk, lo, hi, G, vv, scan, am_cab, am_side, mark, M,
+                                      rhs, sol, tm)
+            if cold == 1:
+                am_ok = True
+                it_used += 1
+                mg = s
+                rs = 0 if f else 1
+                status = STATUS_OK
         if fast:
             mg = s
             f = True
             rs = 0
             status = STATUS_OK
+        elif cold == 1:
+            pass
         else:
             code, any_fixed, below, above, flat_min = _prepare(W, wk, lo, hi, At, V, Q, tp,
                                                                Am, bm, Al, Ac, use, fixed, cl)
@@ -874,7 +1245,26 @@ def tensions_batch(poses, wrenches, anchors, attachments, lo, hi, method, prevs,
         if rank_ok and tc_ok:
             cf = _closure_fast(W, tc, M, rhs, sol)
         tc_ok = cf
-        if not cf:
+        decided = cf
+        if not cf and cold == 1:
+            sbox = scan[4]
+            if sbox > n * CLOSURE_TOL * (1.0 + 1e-6):
+                cf = True
+                decided = True
+                if warm:  # the box program's vertex: a positive null-space vector
+                    _pair_basis(W, int(scan[5]), int(scan[6]), scan[7], bx_cab, bx_side)
+                    okb, sb2 = _margin_fast(W, zero3, lo0, hi1, bx_cab, bx_side, n - 2, mark,
+                                            M, rhs, sol, tc)
+                    if okb and sb2 > 0.0:
+                        tot = 0.0
+                        for i in range(n):
+                            tot += tc[i]
+                        for i in range(n):
+                            tc[i] /= tot
+                        tc_ok = True
+            elif sbox <= CLOSURE_TOL * (1.0 - 1e-6):
+                decided = True
+        if not decided:
             if not ready:
                 code, any_fixed, below, above, flat_min = _prepare(
                     W, wk, lo, hi, At, V, Q, tp, Am, bm, Al, Ac, use, fixed, cl)
@@ -924,7 +1314,18 @@ def tensions_batch(poses, wrenches, anchors, attachments, lo, hi, method, prevs,
                 t[i] = min(max(tm[i], lo[i]), hi[i]) if f else tm[i]
         elif method == 0 and warm and al_ok and _min_fast(W, wk, lo, hi, al_cab, al_side, r,
                                                           mark, M, rhs, sol, y3, t):
-            pass
+            _basics_of(al_cab, r, mark, mB)
+        elif method == 0 and not (ready and any_fixed) and _min_dual(
+                W, wk, lo, hi, mB, mside, isb, dj, Mi, xb3, t, 6 * n, nit) >= 0:
+            it_used += nit[0]
+            iters[kp] = it_used
+            k = 0
+            for i in range(n):
+                if not isb[i]:
+                    al_cab[k] = i
+                    al_side[k] = mside[i]
+                    k += 1
+            al_ok = True
         else:
             if not ready:
                 code, any_fixed, below, above, flat_min = _prepare(
@@ -955,6 +1356,8 @@ def tensions_batch(poses, wrenches, anchors, attachments, lo, hi, method, prevs,
                     k = 0
                 al_ok = (st3 == STATUS_OK and k == r
                          and _to_cables(ws_l, k, al_cab, al_side))
+                if al_ok:
+                    _basics_of(al_cab, r, mark, mB)
                 for j in range(k):
                     ws_q[j] = ws_l[j]
                 kq = k
