@@ -94,7 +94,10 @@ def simulated():
 
 @pytest.mark.parametrize("mode", ["onboard", "stream"])
 def test_run_matches_simulate(virtual, tmp_path, simulated, mode):
-    rig = virtual("--pose", *START1, "--speed", "10")
+    # streamed: the core queues 32 set points, 160 ms of rig time, which at --speed K is
+    # 160/K ms of wall time for the host to stay ahead; K = 3 leaves 53 ms (a loaded
+    # machine's scheduling hiccups), K = 10 would leave 16 ms
+    rig = virtual("--pose", *START1, "--speed", "10" if mode == "onboard" else "3")
     out = tmp_path / "run"
     # (a longer heartbeat: at 10x the default 300 ms is 30 ms of wall time, and the point
     # here is not timing; a loaded machine must not stop the run)
