@@ -41,6 +41,25 @@ VEC = {1: "INT0 (encoder 1)", 2: "INT1 (encoder 2)", 3: "INT2 (encoder 3)",
        4: "INT3 (encoder 4)", 17: "TIMER1_COMPA (control tick)", 25: "USART0_RX",
        26: "USART0_UDRE", 29: "ADC"}
 RAMEND = 0x21FF
+STATE_NAMES = {v: k for k, v in P.STATES.items()}
+
+
+def avr_offset(member: str) -> int:
+    """offsetof(cs_core_t, member) as avr-gcc lays the struct out."""
+    import tempfile
+
+    core = S.FIRMWARE / "core"
+    with tempfile.TemporaryDirectory() as d:
+        src = Path(d) / "off.c"
+        src.write_text('#include <stddef.h>\n#include "cs_core_impl.h"\n'
+                       f"const unsigned short off = offsetof(cs_core_t, {member});\n")
+        obj = Path(d) / "off.o"
+        subprocess.run(["avr-gcc", "-mmcu=atmega2560", "-Os", "-std=c99", f"-I{core}", "-c",
+                        str(src), "-o", str(obj)], check=True)
+        out = subprocess.run(["avr-objdump", "-s", "-j", ".rodata", str(obj)],
+                             capture_output=True, text=True, check=True).stdout
+    word = out.strip().splitlines()[-1].split()[1]
+    return int(word[2:4] + word[0:2], 16)
 BAUD = 1_000_000
 
 
@@ -56,15 +75,16 @@ def memory(elf: Path) -> dict:
 
 
 def scenario(rate: float, decimation: int, seconds: float, encoders: bool = True,
-             move: bool = True, edges: int = EDGES):
+             move: bool = True, edges: int = EDGES, arm: bool = True):
     """Configure, HOME, ARM, MOVE (0.15 m and 0.2 rad: trig in every tick), heartbeats at
     50 Hz, 4 encoders at EDGES pulses/s (alternating directions), STATUS at the end."""
     rig = S.paper_rig(rate_hz=rate, decimation=decimation, jump_limit=30000)
     s = S.ProtoScript()
     t = s.configure(0.002, rig=rig)
     s.frame(t, "HOME", x=0.30, y=0.35, theta=0.0)
-    if move:
+    if move or arm:
         s.frame(t + 0.006, "ARM", config_crc=S.config_crc(rig))
+    if move:
         s.frame(t + 0.012, "MOVE", x=0.45, y=0.35, theta=0.2, v_max=0.05, a_max=0.5,
                 omega_max=0.2, alpha_max=2.0)
     t_run = t + 0.02
@@ -80,7 +100,7 @@ def scenario(rate: float, decimation: int, seconds: float, encoders: bool = True
 
 def run_profiled(elf, rate, decimation, seconds, encoders=True, move=True, hist=False,
                  late_symbol=True, edges=EDGES):
-    s, t0, t1 = scenario(rate, decimation, seconds, encoders, move, edges)
+    s, t0, t1 = scenario(rate, decimation, seconds, encoders, move, edges, arm=move)
     if late_symbol:
         late_addr = S.symbols(elf)["cs_tick_late"][0]
         s.peek(t0, late_addr, 2).peek(t1 - 0.001, late_addr, 2)
@@ -93,6 +113,57 @@ def run_profiled(elf, rate, decimation, seconds, encoders=True, move=True, hist=
     return dict(r=r, wall=wall, t0=t0, late=(late[1] - late[0]) if len(late) == 2 else None,
                 status=st[-1] if st else None, rate=rate, dec=decimation, enc=encoders,
                 move=move)
+
+
+def sleep_addrs(elf) -> set[int]:
+    """Byte addresses of main's ``sleep`` and of the instruction after it: the harness's
+    main-loop histogram (``--hist 0``) puts the cycles asleep there."""
+    out = subprocess.run(["avr-objdump", "-d", str(elf)], capture_output=True, text=True,
+                         check=True).stdout
+    for line in out.splitlines():
+        p = line.split("\t")
+        if len(p) >= 3 and p[2].strip() == "sleep":
+            a = int(p[0].strip().rstrip(":"), 16)
+            return {a, a + 2}
+    return set()
+
+
+def _window_run(elf, rate, dec, t_end, encoders, move, edges, arm=True, hist=None):
+    s, t0, _ = scenario(rate, dec, 0.4, encoders, move, edges, arm=arm)
+    s.lines = [x for x in s.lines if x[0] < S.cycles(t0 + t_end)]
+    core = S.symbols(elf)["core"][0]
+    s.peek(t0 + t_end - 1e-6, core + avr_offset("ctl.state"), 1)
+    s.end(t0 + t_end)
+    return S.run(elf, s, profile=True, hist=hist, stop_on_reset=True)
+
+
+def window_costs(elf, rate, dec, ta, tb, encoders=False, move=True, edges=EDGES, arm=True):
+    """The control tick's own cycles per run and the main loop's busy and asleep cycles per
+    millisecond between ``ta`` and ``tb`` seconds into the run (two runs of the same script,
+    differenced); the state at both ends (it must be the same)."""
+    ra = _window_run(elf, rate, dec, ta, encoders, move, edges, arm, hist=0)
+    rb = _window_run(elf, rate, dec, tb, encoders, move, edges, arm, hist=0)
+    if ra.resets or rb.resets:
+        return None
+    wake = sleep_addrs(elf)
+
+    def parts(r):
+        busy = asleep = 0
+        for ln in r.lines:
+            if ln.startswith("hist"):
+                _, a, cyc = ln.split()
+                if int(a, 16) in wake:
+                    asleep += int(cyc)
+                else:
+                    busy += int(cyc)
+        t = r.isr.get(17, {"count": 0, "mean_excl": 0})
+        return busy, asleep, t["count"], t["count"] * t["mean_excl"], r.peeks[-1][2][0]
+
+    ba, sa, na, ca, sta = parts(ra)
+    bb, sb, nb, cb, stb = parts(rb)
+    ms = (rb.end - ra.end) / 16e3
+    return dict(tick=(cb - ca) / max(nb - na, 1), busy=(bb - ba) / ms, asleep=(sb - sa) / ms,
+                state=(STATE_NAMES.get(sta, sta), STATE_NAMES.get(stb, stb)))
 
 
 def us(c: float) -> float:
@@ -189,6 +260,27 @@ def main() -> None:
         "1 kHz, configured and disarmed, encoders still, TELEMETRY every 4th tick":
             run_profiled(elf, 1000.0, 4, 0.2, encoders=False, move=False),
     }
+    print("\n== the control tick's own cycles per state, and the main loop's budget (cycles per ms "
+          "of 16000: busy = its own work, asleep = idle; windows of 40-50 ms, MOVING from 60 ms "
+          "after the MOVE frame)")
+    for rate, dec in ((200.0, 1), (1000.0, 4)):
+        for enc in (False, True):
+            parts = []
+            for name, kw, ta, tb in (("DISARMED", dict(move=False, arm=False), 0.0, 0.05),
+                                     ("ARMED", dict(move=False), 0.0, 0.05),
+                                     ("MOVING", dict(move=True), 0.06, 0.1)):
+                w = window_costs(elf, rate, dec, ta, tb, encoders=enc, **kw)
+                if w is None:
+                    parts.append(f"{name}: watchdog reset")
+                    continue
+                st = w["state"][0] if w["state"][0] == w["state"][1] else "->".join(w["state"])
+                parts.append(f"{name} tick {w['tick']:.0f} ({100 * w['tick'] * rate / 16e6:.0f} %), "
+                             f"main busy {w['busy']:.0f} asleep {w['asleep']:.0f}"
+                             + ("" if st == name else f" [state {st}]"))
+            print(f"{rate:6.0f} Hz, encoders {'26k/s x4' if enc else 'still'}: " + "; ".join(parts))
+    print("main-loop budget at 1 kHz MOVING, 4 encoders at full speed: a knot (profile, sin, cos, "
+          "4 IK) ~13k cycles every M = 4 ticks + a TELEMETRY frame's framing ~1.5k + a config "
+          "check step ~3k every 8 ticks ~ 3.9k cycles/ms needed")
     heap = syms.get("__heap_start", (static + 0x200, 0))[0]
     min_sp = min(x["r"].min_sp for x in runs.values())
     print(f"stack: high-water 0x{min_sp:04x} -> {RAMEND - min_sp} B used at most; "

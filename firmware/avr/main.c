@@ -13,8 +13,9 @@
  * cs_tick_late, and the next one starts as soon as this one ends.
  *
  * Main loop: sleep (idle) until an interrupt gives it work; drain the RX ring into cs_core_rx,
- * report the layer's counters (cs_core_set_layer_status), cs_core_poll (which also computes
- * the next tick's MOVE reference), move the core's transmit bytes into the TX ring, follow the
+ * report the layer's counters (cs_core_set_layer_status, once per tick), cs_core_poll (which
+ * also computes the next tick's MOVE reference, a bounded step per call: it returns nonzero
+ * while work is left and the loop then runs again without sleeping), move the core's transmit bytes into the TX ring, follow the
  * configured control rate (cs_core_rate_hz: CONFIG_RIG.rate_hz, applied when a configuration
  * is committed), and feed the watchdog
  * only if a control tick has run since the last feed, so a stalled main loop and a stalled
@@ -195,6 +196,7 @@ int main(void)
     uint8_t buf[32];
     uint16_t fed_tick;
     uint16_t led_tick = 0;
+    uint16_t status_tick = 0xFFFFu;
     uint8_t k;
 
     hal_pwm_init();
@@ -220,19 +222,31 @@ int main(void)
         size_t n;
         uint16_t t;
         cli();
-        if (!hal_wake) {
+        /* Sleep until an interrupt that gives this loop work (hal_wake: the tick, UART RX,
+         * UART TX half empty or done); the others (encoder edges, ADC conversions: over
+         * 100k a second at full speed) wake the CPU too, and it sleeps again at once instead
+         * of running the whole loop each time. */
+        while (!hal_wake) {
             sleep_enable();
             sei(); /* the instruction after sei runs before any interrupt: no lost wake-up */
             sleep_cpu();
             sleep_disable();
+            cli();
         }
         hal_wake = 0;
         sei();
 
         while ((n = hal_uart_read(buf, sizeof buf)) > 0)
             cs_core_rx(&core, buf, n);
-        report_layer_status();
-        cs_core_poll(&core);
+        cli(); /* 16-bit read of a counter the tick writes */
+        t = cs_ticks;
+        sei();
+        if (t != status_tick) { /* the layer's counters: once a tick is enough */
+            status_tick = t;
+            report_layer_status();
+        }
+        if (cs_core_poll(&core))
+            hal_wake = 1; /* work left (a bounded step per call): no sleep before the next */
         hal_uart_fill_from_core(&core);
         {
             uint16_t hz = cs_core_rate_hz(&core); /* 0 while unconfigured */

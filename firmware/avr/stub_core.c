@@ -134,9 +134,10 @@ static void handle_line(cs_core_t *c)
     c->line_len = 0;
 }
 
-void cs_core_poll(cs_core_t *c)
+uint8_t cs_core_poll(cs_core_t *c)
 {
     (void)c; /* the stub answers from cs_core_rx */
+    return 0;
 }
 
 size_t cs_core_tx(cs_core_t *c, uint8_t *buf, size_t max)

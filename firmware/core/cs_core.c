@@ -186,12 +186,17 @@ static void send_status(cs_core_t *c, uint8_t seq, const cs_snapshot_t *s)
     reply(c, CS_MSG_STATUS_REPLY, seq, p, CS_LEN_STATUS_REPLY);
 }
 
-static void post(cs_core_t *c, const cs_rx_frame_t *f)
+static void post_id(cs_core_t *c, uint8_t id, uint8_t seq)
 {
-    c->mb.id = f->id;
-    c->mb.seq = f->seq;
+    c->mb.id = id;
+    c->mb.seq = seq;
     CS_BARRIER();
     c->mb.flag = CS_MB_POSTED;
+}
+
+static void post(cs_core_t *c, const cs_rx_frame_t *f)
+{
+    post_id(c, f->id, f->seq);
 }
 
 uint8_t cs_config_validate(const cs_config_t *cfg, uint8_t mask, uint8_t *field,
@@ -396,26 +401,61 @@ static void knot_eval(cs_core_t *c, const cs_plan_t *plan, float tau, float ref[
     }
 }
 
-/* the MOVE knot the tick asked for (one per call; the tick takes it M ticks later) */
-static void produce_reference(cs_core_t *c)
+/* The MOVE knot the tick asked for, a bounded step per call (the tick takes it M ticks
+ * later): the profile's pose; cos and sin of theta and the rotated attachments when theta
+ * changed (two steps); the IK and the reference one cord a step; then published. The same
+ * float32 operations as knot_eval. A newer request meanwhile leaves this one's number on the
+ * result (never used) and the next knot starts at the next call. Returns nonzero while a knot
+ * is pending. */
+#define KN_IDLE 0u
+#define KN_COS 1u
+#define KN_SIN 2u
+#define KN_CORD 3u /* KN_CORD + i: cord i */
+
+static uint8_t produce_reference(cs_core_t *c)
 {
     cs_refbuf_t *rb = &c->rb;
-    uint8_t n = rb->req;
-    float tau, pose[3], ref[CS_FW_CABLES];
-    CS_BARRIER();
-    if (n == rb->done) {
-        return;
+    const cs_ctl_t *k = &c->ctl;
+    uint8_t st = c->kn_step;
+    if (st == KN_IDLE) {
+        uint8_t n = rb->req;
+        float tau;
+        CS_BARRIER();
+        if (n == rb->done) {
+            return 0;
+        }
+        tau = rb->tau;
+        CS_BARRIER();
+        if (rb->req != n) {
+            return 1; /* a tick asked again meanwhile: take the newer request next call */
+        }
+        c->kn_n = n;
+        cs_plan_eval(&k->plan, tau, c->kn_pose);
+        st = (c->trig_ok && memcmp(&c->trig_theta, &c->kn_pose[2], sizeof c->kn_pose[2]) == 0)
+           ? KN_CORD : KN_COS;
+    } else if (st == KN_COS) {
+        c->kn_cos = cosf(c->kn_pose[2]);
+        st = KN_SIN;
+    } else if (st == KN_SIN) {
+        cs_ik_rotate(&k->active, c->kn_cos, sinf(c->kn_pose[2]), c->rot);
+        c->trig_theta = c->kn_pose[2];
+        c->trig_ok = 1;
+        st = KN_CORD;
+    } else {
+        uint8_t i = (uint8_t)(st - KN_CORD);
+        float l = cs_ik_one(&k->active, c->kn_pose, c->rot[i], i);
+        c->kn_ref[i] = (k->l_home[i] - l) * k->active.cable[i].cpm;
+        st++;
+        if (i + 1u == CS_FW_CABLES) {
+            memcpy(rb->ref, c->kn_ref, sizeof c->kn_ref);
+            memcpy(rb->pose, c->kn_pose, sizeof c->kn_pose);
+            CS_BARRIER();
+            rb->done = c->kn_n;
+            st = KN_IDLE;
+        }
     }
-    tau = rb->tau;
-    CS_BARRIER();
-    if (rb->req != n) {
-        return; /* a tick asked again meanwhile: the next poll takes the newer request */
-    }
-    knot_eval(c, &c->ctl.plan, tau, ref, pose);
-    memcpy(rb->ref, ref, sizeof ref);
-    memcpy(rb->pose, pose, sizeof pose);
-    CS_BARRIER();
-    rb->done = n;
+    c->kn_step = st;
+    return 1;
 }
 
 /* MOVE, after its plan: the first knot (tick M) when M > 1, and the end of the motion if it
@@ -427,6 +467,8 @@ static void prepare_move(cs_core_t *c, cs_move_req_t *mv)
     uint8_t m = k->drv.knot_m;
     uint32_t j;
     if (m > 1u) {
+        /* the knot in progress for the tick (if any) used c->rot: start it again */
+        c->kn_step = KN_IDLE;
         knot_eval(c, &mv->plan, (float)m * k->dt, mv->ref1, mv->pose1);
     }
     mv->end_k = CS_K_NONE;
@@ -436,6 +478,28 @@ static void prepare_move(cs_core_t *c, cs_move_req_t *mv)
             break;
         }
     }
+}
+
+/* A MOVE being prepared, one step per poll: the path's range at point prep_step - 1 (an IK
+ * with sin and cos each), then the first knot; then posted to the tick. */
+#define PREP_KNOT (1u + CS_PLAN_POINTS)
+
+static void prepare_step(cs_core_t *c)
+{
+    cs_move_req_t *mv = &c->mb.req.move;
+    uint8_t st = c->prep_step;
+    if (st < PREP_KNOT) {
+        if (!cs_plan_point_ok(&c->ctl.active, &mv->plan, (uint8_t)(st - 1u))) {
+            c->prep_step = 0;
+            send_error(c, CS_MSG_MOVE, c->prep_seq, CS_ERR_RANGE, 0, CS_CABLE_NONE);
+            return;
+        }
+        c->prep_step = (uint8_t)(st + 1u);
+        return;
+    }
+    prepare_move(c, mv);
+    c->prep_step = 0;
+    post_id(c, CS_MSG_MOVE, c->prep_seq);
 }
 
 uint16_t cs_core_rate_hz(const cs_core_t *c)
@@ -468,16 +532,18 @@ uint32_t cs_config_crc(const cs_config_t *cfg)
     return crc ^ 0xFFFFFFFFu;
 }
 
-/* one step of the periodic check of the active configuration against its CRC (one message
- * per control tick: bounded main-loop time however often the main loop runs) */
+/* one step of the periodic check of the active configuration against its CRC (one message,
+ * about 3000 AVR cycles: bounded main-loop time however often the main loop runs): one step
+ * per tick up to 250 Hz, per 2M ticks above (at most CS_KNOT_HZ_MAX / 2 steps a second:
+ * a whole pass every 40 ms at 1 kHz) */
 static void crc_check_step(cs_core_t *c)
 {
     uint8_t buf[CS_LEN_CONFIG_CABLE];
     const cs_config_t *a = &c->ctl.active;
     const cs_ctl_t *k = &c->ctl;
     uint8_t now = (uint8_t)(c->ts.tick & 0xFFu); /* one byte of the tick's counter: atomic */
-    /* one step per knot interval (M ticks: at most CS_KNOT_HZ_MAX steps a second) */
-    if (!c->main_cfg || (uint8_t)(now - c->crc_tick) < c->main_drv.knot_m) {
+    uint8_t every = c->main_drv.knot_m > 1u ? (uint8_t)(2u * c->main_drv.knot_m) : 1u;
+    if (!c->main_cfg || (uint8_t)(now - c->crc_tick) < every) {
         return;
     }
     c->crc_tick = now;
@@ -588,16 +654,17 @@ static void handle(cs_core_t *c, cs_rx_frame_t *f)
         if (code == CS_ERR_OK) {
             /* ARMED: the tick does not move the reference pose, so it can be read here;
              * the tick checks again that the plan starts where it is */
-            code = cs_plan_move(&ctl->active, ctl->pose, &m, &c->mb.req.move.plan, &field);
-        }
-        if (code == CS_ERR_OK) {
-            prepare_move(c, &c->mb.req.move);
+            code = cs_plan_profile(&ctl->active, ctl->pose, &m, &c->mb.req.move.plan,
+                                   &field);
         }
         if (code != CS_ERR_OK) {
             send_error(c, f->id, f->seq, code, field, CS_CABLE_NONE);
             return;
         }
-        post(c, f);
+        /* the path's range and the first knot: one step per poll (prepare_step), then
+         * posted; no other request is handled meanwhile */
+        c->prep_step = 1;
+        c->prep_seq = f->seq;
         return;
     }
     case CS_MSG_STREAM_POINTS: {
@@ -675,25 +742,39 @@ static void finish(cs_core_t *c)
     send_ack(c, mb->id, mb->seq, mb->state, 0);
 }
 
-void cs_core_poll(cs_core_t *c)
+uint8_t cs_core_poll(cs_core_t *c)
 {
+    uint8_t more;
     if (c->mb.flag == CS_MB_DONE) {
         CS_BARRIER();
         finish(c);
         CS_BARRIER();
         c->mb.flag = CS_MB_FREE;
     }
-    /* one reply per request: handle a request only when its reply has a slot */
-    while (c->mb.flag == CS_MB_FREE && c->rxq_count > 0u && c->reply_count < CS_REPLY_SLOTS) {
-        cs_rx_frame_t *f = &c->rxq[c->rxq_head];
-        handle(c, f);
-        c->rxq_head = (uint8_t)((c->rxq_head + 1u) % CS_RX_FRAMES);
-        c->rxq_count--;
+    /* the tick's knot first: it has a deadline. Its steps run back to back here (one knot,
+     * ~13k AVR cycles: measured, splitting it across loop iterations only added their
+     * overhead and made the first knot of a 200 Hz MOVE late) */
+    more = produce_reference(c);
+    while (c->kn_step != KN_IDLE) {
+        (void)produce_reference(c);
     }
-    produce_reference(c);
-    if (c->mb.flag == CS_MB_FREE) { /* not while a CONFIG_COMMIT may be rewriting it */
+    if (c->prep_step != 0u) {
+        prepare_step(c); /* a MOVE being prepared: one bounded step */
+    } else {
+        /* one reply per request: handle a request only when its reply has a slot */
+        while (c->mb.flag == CS_MB_FREE && c->prep_step == 0u && c->rxq_count > 0u
+               && c->reply_count < CS_REPLY_SLOTS) {
+            cs_rx_frame_t *f = &c->rxq[c->rxq_head];
+            handle(c, f);
+            c->rxq_head = (uint8_t)((c->rxq_head + 1u) % CS_RX_FRAMES);
+            c->rxq_count--;
+        }
+    }
+    if (c->mb.flag == CS_MB_FREE && c->prep_step == 0u) { /* not while a CONFIG_COMMIT may
+                                                             be rewriting it */
         crc_check_step(c);
     }
+    return (uint8_t)(more || c->prep_step != 0u || c->mb.flag == CS_MB_DONE);
 }
 
 size_t cs_core_tx(cs_core_t *c, uint8_t *buf, size_t max)

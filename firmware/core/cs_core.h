@@ -11,7 +11,8 @@
  *   cs_core_tx(core, buf, max)           bytes to send to the host (frames), from the main loop
  *   cs_core_tick(core, in, out)          one control period, from the control interrupt
  *   cs_core_poll(core)                   main-loop work between ticks (parses, answers,
- *                                        computes the next tick's MOVE reference)
+ *                                        computes the next tick's MOVE reference), a bounded
+ *                                        step per call; nonzero: call again before sleeping
  *   cs_core_rate_hz(core)                the configured control rate (Hz), 0 when none
  *   cs_core_set_layer_status(core, ...)  the layer's own counters, for STATUS (main loop)
  *
@@ -56,7 +57,9 @@ void cs_core_init(cs_core_t *core, uint32_t build_id);
 void cs_core_rx(cs_core_t *core, const uint8_t *bytes, size_t n);
 size_t cs_core_tx(cs_core_t *core, uint8_t *buf, size_t max);
 void cs_core_tick(cs_core_t *core, const cs_inputs_t *in, cs_outputs_t *out);
-void cs_core_poll(cs_core_t *core);
+/* Returns nonzero while it has work left (a MOVE being prepared, a knot being computed):
+ * call it again before sleeping. Each call does a bounded step (firmware/README.md). */
+uint8_t cs_core_poll(cs_core_t *core);
 
 /* The control rate of the active configuration (CONFIG_RIG.rate_hz rounded to Hz), 0 while
  * none is active: the layer sets its tick timer to it. Main loop; no locking needed (the

@@ -261,6 +261,17 @@ struct cs_core {
     uint8_t trig_ok;                    /* R(trig_theta) c_i cached (MOVE reference) */
     float trig_theta;
     float rot[CS_FW_CABLES][2];
+    /* main-loop jobs done a bounded step per cs_core_poll (README "Main loop budget"):
+     * a MOVE being prepared (the plan, its path checked one point a step, the first knot),
+     * then posted; and the knot being computed for the tick (profile, cos, sin, one cord a
+     * step) */
+    uint8_t prep_step;                  /* 0: none; 1 + j: path point j next; 10: first knot */
+    uint8_t prep_seq;                   /* the MOVE's sequence number (its answer) */
+    uint8_t kn_step;                    /* 0: idle; KN_* in cs_core.c */
+    uint8_t kn_n;                       /* request number of the knot being computed */
+    float kn_cos;
+    float kn_pose[3];
+    float kn_ref[CS_FW_CABLES];
     cs_layer_t layer;
     cs_stats_main_t ms;
     /* handed over */

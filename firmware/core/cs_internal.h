@@ -40,8 +40,17 @@ void cs_ik_rotate(const cs_config_t *cfg, float c, float s, float rot[CS_FW_CABL
 /* the IK with them: cs_ik_cs(cfg, pose, c, s, l) is cs_ik_rotate then cs_ik_rot */
 void cs_ik_rot(const cs_config_t *cfg, const float pose[3],
                float rot[CS_FW_CABLES][2], float l[CS_FW_CABLES]); /* rot: read only */
+/* one cord of cs_ik_rot: l_i with R(theta) c_i given */
+float cs_ik_one(const cs_config_t *cfg, const float pose[3], const float rot[2], uint8_t i);
+/* the MOVE's plan: cs_plan_profile (limits and trapezoid) then the path's range at
+ * CS_PLAN_POINTS points (cs_plan_point_ok, j = 0..8: the ends and 7 between); the main loop
+ * checks one point per cs_core_poll */
+#define CS_PLAN_POINTS 9u
 uint8_t cs_plan_move(const cs_config_t *cfg, const float p0[3], const cs_msg_move_t *m,
                      cs_plan_t *plan, uint8_t *field);
+uint8_t cs_plan_profile(const cs_config_t *cfg, const float p0[3], const cs_msg_move_t *m,
+                        cs_plan_t *plan, uint8_t *field);
+uint8_t cs_plan_point_ok(const cs_config_t *cfg, const cs_plan_t *plan, uint8_t j);
 void cs_plan_eval(const cs_plan_t *plan, float tau, float pose[3]);
 int16_t cs_round_half_even(float u);
 /* the MOVE's knot interval (ticks) at a control rate: knots at CS_KNOT_HZ_MAX or below */

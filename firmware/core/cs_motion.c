@@ -28,15 +28,20 @@ void cs_ik_rotate(const cs_config_t *cfg, float c, float s, float rot[CS_FW_CABL
     }
 }
 
+float cs_ik_one(const cs_config_t *cfg, const float pose[3], const float rot[2], uint8_t i)
+{
+    const cs_msg_config_cable_t *k = &cfg->cable[i];
+    float dx = k->anchor[0] - (pose[0] + rot[0]);
+    float dy = k->anchor[1] - (pose[1] + rot[1]);
+    return sqrtf(dx * dx + dy * dy);
+}
+
 void cs_ik_rot(const cs_config_t *cfg, const float pose[3],
                float rot[CS_FW_CABLES][2], float l[CS_FW_CABLES])
 {
     uint8_t i;
     for (i = 0; i < CS_FW_CABLES; i++) {
-        const cs_msg_config_cable_t *k = &cfg->cable[i];
-        float dx = k->anchor[0] - (pose[0] + rot[i][0]);
-        float dy = k->anchor[1] - (pose[1] + rot[i][1]);
-        l[i] = sqrtf(dx * dx + dy * dy);
+        l[i] = cs_ik_one(cfg, pose, rot[i], i);
     }
 }
 
@@ -47,6 +52,43 @@ void cs_ik_rot(const cs_config_t *cfg, const float pose[3],
  * Returns an error code; field: the MOVE field at fault. */
 uint8_t cs_plan_move(const cs_config_t *cfg, const float p0[3], const cs_msg_move_t *m,
                      cs_plan_t *plan, uint8_t *field)
+{
+    uint8_t code = cs_plan_profile(cfg, p0, m, plan, field);
+    uint8_t j;
+    for (j = 0; code == CS_ERR_OK && j < CS_PLAN_POINTS; j++) {
+        if (!cs_plan_point_ok(cfg, plan, j)) {
+            *field = 0;
+            code = CS_ERR_RANGE;
+        }
+    }
+    return code;
+}
+
+/* the path stays within every cord's range: point j of the ends and 7 points between */
+uint8_t cs_plan_point_ok(const cs_config_t *cfg, const cs_plan_t *plan, uint8_t j)
+{
+    float pose[3], l[CS_FW_CABLES];
+    float s = plan->dist * (float)j / 8.0f;
+    uint8_t i;
+    pose[0] = plan->p0[0] + s * plan->dir[0];
+    pose[1] = plan->p0[1] + s * plan->dir[1];
+    pose[2] = plan->p0[2] + s * plan->slope;
+    if (j == 8u) {
+        pose[0] = plan->goal[0];
+        pose[1] = plan->goal[1];
+        pose[2] = plan->goal[2];
+    }
+    cs_ik(cfg, pose, l);
+    for (i = 0; i < CS_FW_CABLES; i++) {
+        if (!(l[i] >= cfg->cable[i].l_min && l[i] <= cfg->cable[i].l_max)) {
+            return 0;
+        }
+    }
+    return 1;
+}
+
+uint8_t cs_plan_profile(const cs_config_t *cfg, const float p0[3], const cs_msg_move_t *m,
+                        cs_plan_t *plan, uint8_t *field)
 {
     const cs_msg_config_rig_t *r = &cfg->rig;
     float dx = m->x - p0[0];
@@ -125,29 +167,6 @@ uint8_t cs_plan_move(const cs_config_t *cfg, const float p0[3], const cs_msg_mov
     plan->v1 = a * plan->t_acc;
     plan->s1 = plan->t_acc * (plan->t_acc * (a / 2.0f));
     plan->s2 = plan->s1 + plan->t_cruise * plan->v1;
-    /* the path stays within every cord's range: ends and 7 points between */
-    {
-        uint8_t j, i;
-        for (j = 0; j <= 8u; j++) {
-            float pose[3], l[CS_FW_CABLES];
-            float s = plan->dist * (float)j / 8.0f;
-            pose[0] = plan->p0[0] + s * plan->dir[0];
-            pose[1] = plan->p0[1] + s * plan->dir[1];
-            pose[2] = plan->p0[2] + s * plan->slope;
-            if (j == 8u) {
-                pose[0] = plan->goal[0];
-                pose[1] = plan->goal[1];
-                pose[2] = plan->goal[2];
-            }
-            cs_ik(cfg, pose, l);
-            for (i = 0; i < CS_FW_CABLES; i++) {
-                if (!(l[i] >= cfg->cable[i].l_min && l[i] <= cfg->cable[i].l_max)) {
-                    *field = 0;
-                    return CS_ERR_RANGE;
-                }
-            }
-        }
-    }
     return CS_ERR_OK;
 }
 

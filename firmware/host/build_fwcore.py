@@ -90,7 +90,7 @@ void cs_core_init(cs_core_t *core, uint32_t build_id);
 void cs_core_rx(cs_core_t *core, const uint8_t *bytes, size_t n);
 size_t cs_core_tx(cs_core_t *core, uint8_t *buf, size_t max);
 void cs_core_tick(cs_core_t *core, const cs_inputs_t *in, cs_outputs_t *out);
-void cs_core_poll(cs_core_t *core);
+uint8_t cs_core_poll(cs_core_t *core);
 uint16_t cs_core_rate_hz(const cs_core_t *core);
 void cs_core_set_layer_status(cs_core_t *core, uint8_t reset_cause, uint32_t uart_overruns,
                               uint32_t uart_framing, uint32_t uart_rx_full,

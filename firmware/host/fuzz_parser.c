@@ -121,11 +121,18 @@ static void drain(void)
     }
 }
 
+static void poll_all(void)
+{
+    unsigned n = 0;
+    while (cs_core_poll(&core) && ++n < 256u) { /* the AVR main loop: again while busy */
+    }
+}
+
 static void step(void)
 {
-    cs_core_poll(&core);
+    poll_all();
     cs_core_tick(&core, &in, &out);
-    cs_core_poll(&core);
+    poll_all();
     drain();
 }
 
@@ -353,7 +360,7 @@ static int run(uint32_t frames, const char *phase, int armed)
                 accident = 1;
                 acc_id[CS_MSG_ESTOP]++;
             }
-            cs_core_poll(&core);
+            poll_all();
             drain();
         }
         if (below(4) == 0u) {

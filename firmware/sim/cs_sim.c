@@ -39,7 +39,8 @@
  *   cli max CYCLES pc 0xADDR   the longest stretch with interrupts disabled after boot (the
  *                              first sei), handlers included, and where it began
  * With --hist VEC (implies --profile): the cycles spent at each program address while the
- * handler of vector VEC runs its own code (nested handlers excluded):
+ * handler of vector VEC runs its own code (nested handlers excluded); VEC 0: the main loop (no
+ * handler running; a sleep's cycles go to the address after the sleep instruction):
  *   hist 0xBYTEADDR CYCLES
  */
 #include <inttypes.h>
@@ -158,6 +159,7 @@ typedef struct {
     int vec;
     uint16_t sp;
     uint64_t entry, nested;
+    uint32_t ret; /* byte address the handler returns to (the PC pushed at entry) */
 } frame_t;
 static frame_t stack_[MAX_DEPTH];
 static int depth;
@@ -585,7 +587,7 @@ static void profile_step(void)
     uint32_t pc = avr->pc;
     if (hist) {
         /* the instruction just executed ran inside VEC's own code (not a nested handler) */
-        if (depth > 0 && stack_[depth - 1].vec == hist_vec)
+        if (hist_vec == 0 ? depth == 0 : (depth > 0 && stack_[depth - 1].vec == hist_vec))
             hist[hist_pc] += avr->cycle - hist_cyc;
         hist_pc = (pc >> 1) & 0x1FFFF;
         hist_cyc = avr->cycle;
@@ -607,8 +609,10 @@ static void profile_step(void)
             cli_max_pc = cli_pc;
         }
     }
-    /* returns: the return address popped */
-    while (depth > 0 && sp > stack_[depth - 1].sp) {
+    /* returns: the return address popped and the PC there. Both, because a function's
+     * prologue or epilogue moving SP by more than 255 bytes writes SPH and SPL one after the
+     * other, and the SP between the two writes can be above the frame's for one instruction. */
+    while (depth > 0 && sp > stack_[depth - 1].sp && pc == stack_[depth - 1].ret) {
         frame_t *f = &stack_[--depth];
         uint64_t incl = avr->cycle - f->entry;
         uint64_t excl = incl - f->nested;
@@ -632,6 +636,10 @@ static void profile_step(void)
             f->sp = sp;
             f->entry = avr->cycle;
             f->nested = 0;
+            /* the 3-byte return address (word address, high byte at the lowest address) */
+            f->ret = (((uint32_t)avr->data[(uint16_t)(sp + 1u)] << 16)
+                      | ((uint32_t)avr->data[(uint16_t)(sp + 2u)] << 8)
+                      | avr->data[(uint16_t)(sp + 3u)]) * 2u;
 
         }
     }

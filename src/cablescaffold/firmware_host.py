@@ -179,8 +179,12 @@ class FirmwareCore:
         return bytes(out)
 
     def poll(self) -> None:
-        """Main-loop work (cs_core_poll)."""
-        lib.cs_core_poll(self._core)
+        """Main-loop work (cs_core_poll), until it has none left: the AVR main loop calls
+        it again without sleeping while it returns nonzero (each call is a bounded step: a
+        MOVE's preparation and a knot take several)."""
+        for _ in range(256):
+            if not lib.cs_core_poll(self._core):
+                break
 
     def tick(self, counts, adc=None, encoder_error=None) -> tuple[np.ndarray, int]:
         """One control period (cs_core_tick).
