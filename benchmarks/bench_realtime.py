@@ -9,7 +9,9 @@
 3. telemetry frames lost over a soak run (rig at 1x, 200 Hz, holding, armed);
 4. paper-test1 and paper-test2 through the virtual rig (10x) beside simulate (firmware in
    the loop, as the rig measures it);
-5. time from a lost heartbeat to the stop and to PWM off (rig time, ground truth).
+5. time from a lost heartbeat to the stop and to PWM off (rig time, ground truth);
+6. the virtual rig's speed with the AVR build in simavr (firmware in the loop, ``--firmware``):
+   a MOVE of paper-test1 at 200 Hz, no host, as fast as it goes, per lock-step window.
 """
 
 from __future__ import annotations
@@ -74,6 +76,39 @@ def speed(rate: float, ticks: int) -> float:
     state = vr.backend.state
     vr.close()
     return s["achieved_speed"], state
+
+
+def speed_simavr(rate: float, seconds: float, window: float = 1e-3):
+    """Rig seconds per wall second of the simavr backend during a MOVE (no host: the frames
+    go straight into the lock-step pipe)."""
+    from cablescaffold.realtime.simavr import FIRMWARE_DIR
+    from cablescaffold.realtime.virtual import SimavrBackend
+
+    subprocess.run(["make", "-C", str(FIRMWARE_DIR), "all", "fil"], check=True,
+                   capture_output=True)
+    sc = load_scenario("paper-test1").with_(controller="firmware", rate=rate)
+    cfg, crc, _, _ = rig_config(sc, heartbeat_ms=60000)
+    be = SimavrBackend(FIRMWARE_DIR / "build" / "cablescaffold.elf", window=window)
+    vr = VirtualRig("paper", pose=START1, speed=1e4, backend=be)
+    spec = sc.trajectory_spec
+    frames = ([("CONFIG_RIG", cfg["rig"])]
+              + [("CONFIG_CABLE", c) for c in sorted(cfg["cables"], key=lambda c: c["index"])]
+              + [("CONFIG_COMMIT", {}), ("HOME", dict(x=0.5, y=0.1, theta=0.0)),
+                 ("ARM", dict(config_crc=crc)),
+                 ("MOVE", dict(x=spec["goal"][0], y=spec["goal"][1], theta=0.0,
+                               v_max=spec["v_max"], a_max=spec["a_max"], omega_max=0.0,
+                               alpha_max=0.0))])
+    for i, (name, f) in enumerate([(None, None)] + frames):
+        if name is not None:
+            be.rx(P.encode_frame(name, i, **f))
+        for _ in range(int(0.02 / be.window)):
+            vr.step_tick()
+    t0 = vr.plant.t
+    vr.run(max_ticks=vr.tick + int(seconds / be.window))
+    s = vr.summary()
+    state = be.state
+    vr.close()
+    return (vr.plant.t - t0) / s["wall_seconds"], state
 
 
 def jitter(rate: float, seconds: float) -> dict:
@@ -239,6 +274,11 @@ def main(argv=None) -> int:
     for case, v in heartbeat_loss().items():
         print(f"   {case:8s}: stop after {v['to_stop_s'] * 1e3:7.1f} ms, PWM off after "
               f"{v['to_pwm_off_s'] * 1e3:7.1f} ms")
+    print("6. virtual rig speed, firmware in simavr (--firmware, paper-test1 MOVE at 200 Hz, "
+          "no host), rig s per wall s")
+    for window in (1e-3, 2e-3, 5e-3):
+        v, st = speed_simavr(200.0, 8.0, window)
+        print(f"   lock-step window {window * 1e3:3.0f} ms: {v:5.1f} x real time (ends {st})")
     return 0
 
 

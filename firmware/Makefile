@@ -3,6 +3,7 @@
 #   make -C firmware                      build/cablescaffold.elf + .hex, prints flash and RAM use
 #   make -C firmware flash PORT=/dev/ttyACM0   flash through the Arduino bootloader (avrdude)
 #   make -C firmware sim                  build/cs_sim, the simavr harness (firmware/sim/)
+#   make -C firmware fil                  build/cs_fil, firmware in the loop (sim/cs_fil.c)
 #   make -C firmware stub                 build/stub/: the AVR layer on the stub core
 #   make -C firmware stall STALL_MS=300   build/stall/: test build whose main loop stops
 #   make -C firmware TICK_HZ=1000 BUILD=build/1k   any variant in its own directory
@@ -65,7 +66,7 @@ $(shell mkdir -p $(BUILD); echo '$(CFLAGS)' | cmp -s - $(FLAGS_FILE) 2>/dev/null
 ELF  := $(BUILD)/cablescaffold.elf
 HEX  := $(BUILD)/cablescaffold.hex
 
-.PHONY: all size flash sim stub stall clean check-avr
+.PHONY: all size flash sim fil stub stall clean check-avr
 all: $(HEX) size
 
 check-avr:
@@ -108,6 +109,12 @@ $(SIM): sim/cs_sim.c Makefile
 	@mkdir -p build
 	@test -f $(SIMAVR_INC)/sim_avr.h || { echo "simavr headers not found: apt-get install simavr libsimavr-dev libelf-dev" >&2; exit 1; }
 	$(HOSTCC) -O2 -std=gnu99 -Wall -Wextra -Werror -I$(SIMAVR_INC) sim/cs_sim.c -o $@ -lsimavr -lelf
+FIL := build/cs_fil
+fil: $(FIL)
+$(FIL): sim/cs_fil.c Makefile
+	@mkdir -p build
+	@test -f $(SIMAVR_INC)/sim_avr.h || { echo "simavr headers not found: apt-get install simavr libsimavr-dev libelf-dev" >&2; exit 1; }
+	$(HOSTCC) -O2 -std=gnu99 -Wall -Wextra -Werror -I$(SIMAVR_INC) sim/cs_fil.c -o $@ -lsimavr -lelf -lm
 
 clean:
 	rm -rf build

@@ -253,4 +253,4 @@ def test_command_line_home_arm_stop_clear(virtual, tmp_path):
     assert p.returncode == 2 and "BAD_STATE" in p.stderr
     assert "DISARMED" in cli("clear", "--port", rig.port).stdout
     p = cli("virtual", "--firmware", "build/cablescaffold.elf", check=False)
-    assert p.returncode == 2 and "not available yet" in p.stderr
+    assert p.returncode == 2 and "no such file" in p.stderr  # an ELF that is not there

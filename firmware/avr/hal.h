@@ -43,7 +43,7 @@ extern volatile uint16_t hal_adc_val[CS_FW_CABLES]; /* latest 10-bit result per 
 void hal_adc_init(void);
 
 /* ---- UART0 (hal_uart.c): interrupt-driven rings ---- */
-#define HAL_UART_RX_SIZE 128u /* powers of two */
+#define HAL_UART_RX_SIZE 256u /* 256 at most (uint8_t indices): 2.56 ms of bytes at 1 Mbaud, two largest frames */
 #define HAL_UART_TX_SIZE 256u
 extern volatile uint16_t hal_uart_rx_overrun;  /* bytes the hardware dropped (DOR0) */
 extern volatile uint16_t hal_uart_rx_overflow; /* bytes dropped because the RX ring was full */

@@ -887,7 +887,8 @@ def virtual(
     rig: RigOpt = "paper",
     pose: PoseOpt = None,
     firmware: Annotated[Path | None, typer.Option(
-        "--firmware", help="Run this AVR ELF in simavr (not available yet).")] = None,
+        "--firmware", help="Run this AVR ELF (make -C firmware) in simavr, coupled to the "
+        "plant: firmware in the loop.")] = None,
     speed: Annotated[float, typer.Option("--speed", help="Rig seconds per wall second.")]
     = 1.0,
     log: Annotated[Path | None, typer.Option("--log", help="Folder for plant.csv (ground "

@@ -14,8 +14,12 @@ rig time), so a host that stops reading makes the firmware drop (and count) tele
 the board.
 
 The firmware is a :class:`Backend`: :class:`SILBackend` is the host build of the firmware
-core (software in the loop, the same C files as the AVR build); :class:`SimavrBackend` is the
-place for the AVR binary in simavr (not available yet: it refuses with a clear message).
+core (software in the loop, the same C files as the AVR build); :class:`SimavrBackend` runs
+the AVR binary itself in simavr (firmware in the loop, ``--firmware ELF``): lock-stepped with
+the plant every millisecond, encoder edges on the pins from the pulley angles, ADC inputs from
+the motor currents, the PWM duties from the timers' compare registers, the UART bytes carried
+over the lock-step pipe; its rig "ticks" (``tick`` in ``plant.csv``) are the lock-step
+windows.
 
 Ground truth: :class:`PlantLog` writes ``plant.csv`` (the plant's pose, cord lengths,
 tensions, duties, currents, and the firmware's state, tick, enable and the count of good
@@ -70,6 +74,8 @@ ADC_VREF = 5.0
 ADC_FULL_SCALE = 1023
 #: longest wall time between two flushes of plant.csv, s
 LOG_FLUSH = 0.5
+#: lock-stepped firmware: bytes from its UART kept for a host that does not read, at most
+OUT_BACKLOG = 1 << 16
 FAULT_KINDS = ("encoder-error", "encoder-disconnect", "cord-break", "stall")
 
 
@@ -176,16 +182,155 @@ class SILBackend(Backend):
 
 
 class SimavrBackend(Backend):
-    """The AVR build (an ELF) in simavr behind the virtual rig: the place for it. Not
-    available yet: the simavr harness (firmware/sim) is being written for it."""
+    """The AVR build (an ELF) in simavr behind the virtual rig: firmware in the loop.
+
+    The harness ``firmware/sim/cs_fil.c`` (:class:`~cablescaffold.realtime.simavr.
+    FilHarness`, built with ``make -C firmware fil`` when missing) runs the binary that is
+    flashed, lock-stepped with the plant one window (``window`` s of CPU cycles) at a time.
+    Per window (:meth:`advance`): the encoder signals follow the pulley angles (phase
+    ``q * counts_per_radian / decoding`` pulses at the window's start and its rate from the
+    pulley speed: every quadrature transition at its interpolated cycle; A leads B while the
+    cord winds in), the ADC inputs are the sense resistors' ``|i| R_sense`` in mV, the bytes
+    from the host go to RX0 at the line rate; the harness returns every PWM output's duty
+    (from its compare register and compare-output mode, each change at its cycle) and the
+    bytes from TX0, and the plant integrates the bridge voltages ``(duty(IN1) - duty(IN2)) *
+    vmax`` piecewise over the window, so a new PWM takes effect at the cycle the firmware
+    wrote it. The firmware's own UART paces its output (no transmit ring here).
+
+    The firmware's state, fault and received-frame count (for ``plant.csv``) are read from
+    the frames it sends (TELEMETRY, ACK, STATUS_REPLY): the host sees the same.
+
+    Parameters
+    ----------
+    elf : path
+        ``make -C firmware`` makes ``firmware/build/cablescaffold.elf``.
+    window : float, s
+        Lock-step window (default 1 ms: the plant's step; a fraction of the 5 ms tick).
+    rx_bits : int, optional
+        Bit times per byte the host's bytes take on RX0 (default 11: the 1 Mbaud line, back
+        to back; ``$CS_FIL_RX_BITS`` sets it for ``cablescaffold virtual``). A larger value
+        models a slower sender: the AVR layer's 128-byte receive ring overflows when two
+        STREAM_POINTS frames (222 bytes) arrive back to back at the line rate.
+    """
 
     name = "simavr"
+    lockstep = True
 
-    def __init__(self, elf: str | os.PathLike):
-        raise BackendUnavailable(
-            f"--firmware {elf}: running the AVR build in simavr behind the virtual rig is not "
-            "available yet; run without --firmware for the host build of the same firmware "
-            "core (software in the loop)", "--firmware")
+    def __init__(self, elf: str | os.PathLike, window: float = 1e-3, harness=None,
+                 rx_bits: int | None = None):
+        from .simavr import F_CPU, FilHarness
+
+        if not (isinstance(window, int | float) and 1e-5 <= window <= 0.1):
+            raise InputError(f"window: 10 us .. 100 ms, got {window!r}", "window")
+        self.f_cpu = F_CPU
+        self.cycles = max(1, int(round(window * F_CPU)))
+        self.window = self.cycles / F_CPU
+        if rx_bits is None:
+            env = os.environ.get("CS_FIL_RX_BITS", "11")
+            try:
+                rx_bits = int(env)
+            except ValueError:
+                raise InputError(f"CS_FIL_RX_BITS: an integer, got {env!r:.20}",
+                                 "CS_FIL_RX_BITS") from None
+        if not 10 <= rx_bits <= 10000:
+            raise InputError(f"rx_bits: 10 .. 10000, got {rx_bits}", "rx_bits")
+        self.harness = FilHarness(elf, harness=harness, rx_bits=rx_bits)
+        self.elf = Path(elf)
+        self._rx = bytearray()
+        self._parser = P.FrameParser()
+        self._state = "BOOT"
+        self._fault = 0
+        self._rx_frames = 0
+        self.enable = 0
+        self._names = {v: k for k, v in P.STATES.items()}
+        self.ppr = None  # pulses per radian, set by the rig (:meth:`attach`)
+
+    def attach(self, rig) -> None:
+        """Take the rig's encoders (pulses per radian of the pulley angle)."""
+        dec = np.asarray(rig.decoding)
+        if np.any(dec != 1):
+            raise InputError(f"--firmware: the AVR layer decodes x1 (one count per pulse); "
+                             f"rig '{rig.name}' has decoding {dec.tolist()}", "--firmware")
+        self.ppr = np.asarray(rig.counts_per_radian, float) / dec
+
+    # the Backend calls (the AVR runs in advance(); these only queue and report)
+    def rx(self, data: bytes) -> None:
+        self._rx += data
+
+    def poll(self) -> None:
+        pass
+
+    def tx(self, max_bytes: int) -> bytes:
+        return b""
+
+    def tick(self, counts, adc, encoder_error):
+        raise RuntimeError("SimavrBackend runs lock-stepped: VirtualRig calls advance()")
+
+    @property
+    def rate_hz(self) -> float:
+        """Lock-step windows per rig second (the rig's pacing unit)."""
+        return 1.0 / self.window
+
+    @property
+    def state(self) -> str:
+        return self._state
+
+    @property
+    def fault(self) -> int:
+        return self._fault
+
+    @property
+    def rx_frames(self) -> int:
+        return self._rx_frames
+
+    def counters(self) -> dict:
+        h = self.harness
+        return {"firmware_ticks": h.ticks, "resets": h.resets, "mcusr": h.mcusr,
+                "cycles": h.cycle, "decoded": h.decoded.tolist(), "elf": str(self.elf)}
+
+    def _tap(self, data: bytes) -> None:
+        for fr in self._parser.feed(data):
+            f = fr.fields
+            if "state" in f and fr.name != "ERROR":
+                self._state = self._names.get(int(f["state"]), self._state)
+            if fr.name in ("TELEMETRY", "STATUS_REPLY"):
+                self._fault = int(f["fault"])
+            if fr.name == "STATUS_REPLY":
+                self._rx_frames = int(f["rx_frames"])
+        self.enable = int(self._state in ("ARMED", "MOVING", "STOPPING"))
+
+    def advance(self, vr: VirtualRig, hold=(), glitch=()) -> bytes:
+        """One lock-step window of ``vr``'s plant and the AVR; returns the bytes the firmware
+        sent. ``hold``: encoders whose signals freeze; ``glitch``: encoders given a pulse on
+        A too short to decode."""
+        from .simavr import GLITCH, HOLD
+
+        plant = vr.plant
+        X = plant.X
+        phase = (X[vr._qs] * self.ppr).tolist()
+        rate = (X[vr._qds] * (self.ppr / self.f_cpu)).tolist()
+        mv = np.minimum(np.rint(np.abs(X[vr._cs]) * (R_SENSE * 1000.0)),
+                        1000.0 * ADC_VREF).tolist()
+        flags = [(HOLD if k in hold else 0) | (GLITCH if k in glitch else 0)
+                 for k in range(len(phase))] if hold or glitch else (0, 0, 0, 0)
+        rx = bytes(self._rx)
+        self._rx.clear()
+        off, duty, tx = self.harness.step(self.cycles, phase, rate, mv, flags, rx)
+        motor = duty[:, 0::2] - duty[:, 1::2]
+        if off.size == 1:
+            plant.step(motor[0] * vr.vmax, self.window)
+        else:
+            ends = off.tolist()[1:] + [self.cycles]
+            for i, (a, b) in enumerate(zip(off.tolist(), ends, strict=True)):
+                if b > a:
+                    plant.step(motor[i] * vr.vmax, (b - a) / self.f_cpu)
+        vr.duty = motor[-1]
+        if tx:
+            self._tap(tx)
+        return tx
+
+    def close(self) -> None:
+        self.harness.close()
 
 
 # ---- faults ------------------------------------------------------------------------------
@@ -351,6 +496,9 @@ class VirtualRig:
                    self.plant.tensions)
         self.speed = float(speed)
         self.backend = backend if backend is not None else SILBackend()
+        self._lockstep = bool(getattr(self.backend, "lockstep", False))
+        if self._lockstep:
+            self.backend.attach(self.rig)
         self.faults = faults or Faults()
         self.cpr = np.asarray(self.rig.counts_per_radian, float)
         self.levels = np.asarray(self.rig.pwm_resolution, float)
@@ -374,6 +522,7 @@ class VirtualRig:
         self._thread: threading.Thread | None = None
         self.wall_start = self.wall_end = None
         self.late_ticks = 0
+        self.out_lost = 0
 
     # -- inputs and outputs ------------------------------------------------------------------
 
@@ -433,6 +582,8 @@ class VirtualRig:
             self.backend.poll()
 
     def _serve_tx(self) -> None:
+        if self._lockstep:
+            return self._flush_out()
         room = TX_RING - len(self._ring)
         if room > 0:
             self._ring += self.backend.tx(room)
@@ -449,9 +600,50 @@ class VirtualRig:
         del self._ring[:k]
         self._budget -= k
 
+    def _flush_out(self) -> None:
+        """Lock-stepped firmware: its UART paced the bytes; write what the pty takes, keep
+        the rest (at most :data:`OUT_BACKLOG` bytes: older ones are lost, as bytes a host
+        does not read are lost on the board's line)."""
+        if len(self._ring) > OUT_BACKLOG:
+            self.out_lost += len(self._ring) - OUT_BACKLOG
+            del self._ring[:len(self._ring) - OUT_BACKLOG]
+        if not self._ring:
+            return
+        try:
+            k = os.write(self.master, self._ring)
+        except (BlockingIOError, InterruptedError):
+            return
+        except OSError:
+            return
+        del self._ring[:k]
+
     # -- one tick --------------------------------------------------------------------------
 
+    def _step_lockstep(self) -> None:
+        """One lock-step window of a firmware that runs on its own clock (simavr)."""
+        be = self.backend
+        self._serve_rx()
+        hold = glitch = ()
+        if self.faults.cords:
+            self._apply_cord_faults()
+            hold = {f.cable for f in self._active("encoder-disconnect")}
+            glitch = {f.cable for f in self._active("encoder-error")}
+        tx = be.advance(self, hold=hold, glitch=glitch)
+        if tx:
+            self._ring += self.faults.line(tx, "out")
+        self._flush_out()
+        if self.motion_t0 is None and be.state == "MOVING":
+            self.motion_t0 = self.plant.t
+        if self.log is not None:
+            self._log_row(be, be.enable)
+        if self.faults.cords:
+            for f in self._active("stall"):
+                self.plant.X[self._qds.start + f.cable] = 0.0
+        self.tick += 1
+
     def step_tick(self) -> None:
+        if self._lockstep:
+            return self._step_lockstep()
         be = self.backend
         rate = be.rate_hz
         dt = 1.0 / rate
@@ -527,6 +719,7 @@ class VirtualRig:
                 "ticks": self.tick, "rig_seconds": self.plant.t, "wall_seconds": wall,
                 "achieved_speed": self.plant.t / wall if wall > 0 else None,
                 "late_ticks": self.late_ticks, "state": self.backend.state,
+                "out_lost": self.out_lost,
                 "firmware_counters": self.backend.counters(), "line": dict(self.faults.stats),
                 "faults": [str(f) for f in self.faults.cords],
                 "motion_start": self.motion_t0, "pose_start": self.pose0.tolist()}
@@ -560,8 +753,12 @@ def serve(rig="paper", pose=None, speed: float = 1.0, firmware=None, log_dir=Non
     """The ``cablescaffold virtual`` command: print ``virtual rig ready on PORT`` as the
     first line, serve until SIGINT or SIGTERM, write the logs; returns the summary."""
     backend = SimavrBackend(firmware) if firmware is not None else SILBackend()
-    vr = VirtualRig(rig, pose=pose, speed=speed, backend=backend, log_dir=log_dir, step=step,
-                    faults=faults)
+    try:
+        vr = VirtualRig(rig, pose=pose, speed=speed, backend=backend, log_dir=log_dir,
+                        step=step, faults=faults)
+    except BaseException:
+        backend.close()
+        raise
     stop = threading.Event()
 
     def _on_signal(signum, frame):
