@@ -274,7 +274,8 @@ def main() -> None:
                     parts.append(f"{name}: watchdog reset")
                     continue
                 st = w["state"][0] if w["state"][0] == w["state"][1] else "->".join(w["state"])
-                parts.append(f"{name} tick {w['tick']:.0f} ({100 * w['tick'] * rate / 16e6:.0f} %), "
+                share = 100 * w["tick"] * rate / 16e6
+                parts.append(f"{name} tick {w['tick']:.0f} ({share:.0f} %), "
                              f"main busy {w['busy']:.0f} asleep {w['asleep']:.0f}"
                              + ("" if st == name else f" [state {st}]"))
             print(f"{rate:6.0f} Hz, encoders {'26k/s x4' if enc else 'still'}: " + "; ".join(parts))

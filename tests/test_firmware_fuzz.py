@@ -6,7 +6,6 @@ when avr-gcc is installed, for the ATmega2560."""
 from __future__ import annotations
 
 import re
-import shutil
 import subprocess
 from pathlib import Path
 
@@ -18,10 +17,6 @@ HOST = ROOT / "firmware" / "host"
 STRICT = ["-std=c99", "-pedantic", "-Wall", "-Wextra", "-Werror"]
 FRAMES = 1_000_000
 
-needs_gcc = pytest.mark.skipif(shutil.which("gcc") is None, reason="no gcc")
-
-
-@needs_gcc
 def test_fuzz_parser_with_sanitizers(tmp_path):
     exe = tmp_path / "fuzz_parser"
     subprocess.run(["gcc", *STRICT, "-O1", "-g", "-fsanitize=address,undefined",
@@ -41,14 +36,12 @@ def test_fuzz_parser_with_sanitizers(tmp_path):
     print(r.stdout)
 
 
-@needs_gcc
 @pytest.mark.parametrize("src", sorted(p.name for p in CORE.glob("*.c")))
 def test_core_compiles_strict_host(src, tmp_path):
     subprocess.run(["gcc", *STRICT, "-Wshadow", "-O2", f"-I{CORE}", "-c", str(CORE / src),
                     "-o", str(tmp_path / "x.o")], check=True)
 
 
-@pytest.mark.skipif(shutil.which("avr-gcc") is None, reason="no avr-gcc")
 @pytest.mark.parametrize("src", sorted(p.name for p in CORE.glob("*.c")))
 def test_core_compiles_strict_avr(src, tmp_path):
     subprocess.run(["avr-gcc", "-mmcu=atmega2560", "-DF_CPU=16000000UL", "-Os", *STRICT,
@@ -56,7 +49,6 @@ def test_core_compiles_strict_avr(src, tmp_path):
                    check=True)
 
 
-@needs_gcc
 def test_core_has_no_heap_and_no_avr_header():
     for p in [*CORE.glob("*.c"), *CORE.glob("*.h")]:
         text = p.read_text()

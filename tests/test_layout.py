@@ -25,8 +25,9 @@ LAYERS = {
     "control": 3,
     "sim": 4,
     "viz": 5, "batch": 5, "realtime": 5, "studies": 6,
-    "cli": 7, "console": 7,
-    "__init__": 8,
+    "console": 7,
+    "cli": 8,
+    "__init__": 9,
 }
 
 

@@ -123,7 +123,7 @@ def test_animation_mp4_with_the_video_extra(short_sim, tmp_path):
     if not video_available():
         with pytest.raises(InputError, match="video"):
             animate(short_sim, tmp_path / "a.gif", mp4=True)
-        pytest.skip("imageio-ffmpeg not installed (optional 'video' extra)")
+        pytest.fail("imageio-ffmpeg not installed: pip install -e '.[test]' installs it")
     res = animate(short_sim, tmp_path / "a.gif", mp4=True)
     mp4 = tmp_path / "a.mp4"
     assert res.paths == [tmp_path / "a.gif", mp4]

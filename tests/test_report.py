@@ -152,7 +152,7 @@ window.addEventListener("load", function () {
 def test_page_renders_in_a_browser(report, tmp_path):
     chromium = shutil.which("chromium") or shutil.which("chromium-browser")
     if chromium is None:
-        pytest.skip("chromium not installed: apt-get install chromium (.ci/run does)")
+        pytest.fail("chromium not installed: run tools/install-test-tools.sh")
     page, parsed = report
     # The report has no script; a copy with a probe reports what the browser decoded.
     probe = tmp_path / "probe.html"

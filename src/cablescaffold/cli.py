@@ -920,6 +920,51 @@ def virtual(
                f"rig s in {summary['wall_seconds']:.2f} s", err=True)
 
 
+@app.command(context_settings=NUMERIC)
+def console(
+    port: Annotated[str | None, typer.Option(
+        "--port", help="The rig's serial port or a pyserial URL.")] = None,
+    virtual_rig: Annotated[bool, typer.Option(
+        "--virtual", help="Start a virtual rig of its own (real time).")] = False,
+    http: Annotated[str, typer.Option(
+        "--http", help="HOST:PORT to serve the page on (port 0: any free one). Any "
+        "non-loopback host needs the token the console prints.")] = "127.0.0.1:8765",
+    pose: PoseOpt = None,
+    log: Annotated[Path | None, typer.Option(
+        "--log", help="--virtual: folder for the rig's ground truth (plant.csv).")] = None,
+    runs: Annotated[Path | None, typer.Option(
+        "--runs", help="Folder for the runs started from the page (default: a temporary "
+        "one).")] = None,
+    scenario: CfgScenarioOpt = "paper-test1",
+    heartbeat_ms: HeartbeatOpt = 300,
+    v_max: Annotated[float, typer.Option("--v-max", help="Jog speed, m/s.")] = 0.05,
+    a_max: Annotated[float, typer.Option("--a-max", help="Jog acceleration, m/s^2.")] = 0.1,
+) -> None:
+    """Operator console: a live web page to run the rig (prints 'operator console on URL',
+    serves until Ctrl-C). Emergency stop on the page: the red button or Esc."""
+    if (port is None) == (not virtual_rig):
+        raise UsageError("--port: give --port URL or --virtual (one of them)", "--port")
+    xyz = _pose_opt(pose)
+    if xyz is not None and not virtual_rig:
+        raise UsageError("--pose: only with --virtual", "--pose")
+    V.integer("--heartbeat-ms", heartbeat_ms, "ms", error=UsageError, minimum=20,
+              maximum=60000)
+    argv = ["--http", http, "--scenario", scenario, "--heartbeat-ms", str(heartbeat_ms),
+            "--v-max", repr(float(v_max)), "--a-max", repr(float(a_max))]
+    argv += ["--virtual"] if virtual_rig else ["--port", port]
+    if xyz is not None:
+        argv += ["--pose", *(repr(v) for v in xyz)]
+    if log is not None:
+        argv += ["--log", str(log)]
+    if runs is not None:
+        argv += ["--runs", str(runs)]
+    from .console.__main__ import main as console_main
+
+    code = console_main(argv)
+    if code:
+        raise typer.Exit(code)
+
+
 def _parser_error(exc: Exception) -> bool:
     """Whether ``exc`` is the command-line parser's own error (Click's ``ClickException``,
     which typer >= 0.29 vendors under its own module: recognised by its interface)."""

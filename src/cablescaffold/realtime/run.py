@@ -338,6 +338,114 @@ def _fault_text(latest, status: dict | None) -> str:
     return f"fault {FAULT_NAMES.get(latest['fault'], latest['fault'])}"
 
 
+class Motion:
+    """An armed rig's motion as the host follows it (:func:`follow_motion`).
+
+    Attributes
+    ----------
+    status : str
+        ``"ok"`` (ran to its end), ``"fault"`` (category 0), ``"stopped"`` (category 1).
+    message : str
+    tick0 : int or None
+        The rig's tick of the motion's first sample (None: it never started).
+    streamer : Streamer or None
+        The stream's pump (cancelled when the motion ends early).
+    """
+
+    def __init__(self):
+        self.status, self.message, self.tick0, self.streamer = "ok", "", None, None
+
+
+def follow_motion(sess: Session, sc, ref, cpm, mode: str, frames, K: int, motion: Motion,
+                  progress=None, every: int = 1) -> Motion:
+    """Start the armed rig's motion and follow its telemetry to the end, a fault or a stop:
+    the one run loop (the command line's ``run`` and the console's runs).
+
+    Parameters
+    ----------
+    sess : Session
+        Connected, configured, homed and armed.
+    sc : Scenario
+    ref : Reference
+        The plan (its ``encoder_lengths`` are streamed as counts in mode ``"stream"``).
+    cpm : ndarray, shape (n,), 1/m
+        Counts per metre of the rig's configuration.
+    mode : {"onboard", "stream"}
+    frames : list
+        The telemetry captured so far, ``(time, frame)`` pairs, newest last (to place the
+        motion's first tick when its frame was lost).
+    K : int
+        Periods of the plan.
+    motion : Motion
+        Filled as the motion goes (so that a caller interrupted meanwhile knows its state).
+    progress : callable, optional
+        ``progress(fraction)``.
+    every : int
+        Ticks between wake-ups (the reader, heartbeat and recorder share the process).
+
+    Returns
+    -------
+    Motion
+    """
+    if mode == "onboard":
+        spec = sc.trajectory_spec
+        sess.move(spec["goal"], spec["v_max"], spec["a_max"], spec.get("omega_max") or 0.0,
+                  spec.get("alpha_max") or 0.0)
+    else:
+        c_ref = (ref.lengths[0] - ref.encoder_lengths) * cpm
+        now = int(sess.telemetry.latest["tick"])
+        tps = sess.telemetry.ticks_per_second() or 1.0 / float(ref.t[1] - ref.t[0])
+        motion.tick0 = now + max(16, math.ceil(0.15 * tps))
+        motion.streamer = Streamer(sess, c_ref, motion.tick0)
+    last_tick = -1
+    moving_seen = False
+    streamer = motion.streamer
+    while True:
+        latest = sess.telemetry.wait_tick(last_tick + every, 0.02)
+        if sess.disconnected:
+            raise Disconnected(sess.disconnected, "--port")
+        if streamer is not None and not streamer.done:
+            streamer.pump()
+        if latest is None:
+            continue
+        tick = int(latest["tick"])
+        state = STATE_NAMES.get(int(latest["state"]), "?")
+        if motion.tick0 is None and state == "MOVING":
+            motion.tick0 = tick
+            # the frame of the first MOVING tick may have been lost: the MOVE started one
+            # tick after the ARMED frame before it
+            prev = [f for _, f in frames[-64:] if int(f["tick"]) < tick]
+            if prev and STATE_NAMES.get(int(prev[-1]["state"])) == "ARMED":
+                motion.tick0 = int(prev[-1]["tick"]) + 1
+        if tick != last_tick:
+            last_tick = tick
+            if motion.tick0 is not None and progress is not None:
+                progress(min(1.0, max(0.0, (tick - motion.tick0) / max(1, K))))
+        moving_seen |= state == "MOVING"
+        if state == "FAULT":
+            if streamer is not None:
+                streamer.cancel()
+            st = sess.status()
+            motion.status = "fault"
+            motion.message = f"the rig stopped (category 0): {_fault_text(latest, st)}"
+            return motion
+        if state in ("STOPPING", "DISARMED") and (moving_seen or state == "STOPPING"):
+            if streamer is not None:
+                streamer.cancel()
+            sess.wait_state(("ARMED", "DISARMED", "FAULT"), 30.0)
+            st = sess.status()
+            if st["state"] == "FAULT":
+                motion.status = "fault"
+                motion.message = f"the rig stopped (category 0): {_fault_text(None, st)}"
+            else:
+                motion.status = "stopped"
+                motion.message = (f"the rig stopped (category 1, cause {st['stop_cause']}), "
+                                  f"state {st['state']}")
+            return motion
+        if motion.tick0 is not None and tick >= motion.tick0 + K:
+            return motion
+
+
 def run_scenario(scenario, port: str, out, mode: str = "onboard", home=None,
                  force: bool = False, progress=None, heartbeat_ms: int = DEFAULT_HEARTBEAT_MS,
                  ferr_limit: float = DEFAULT_FERR_LIMIT, echo=None,
@@ -399,7 +507,7 @@ def run_scenario(scenario, port: str, out, mode: str = "onboard", home=None,
     tick0 = None
     status, message = "ok", ""
     stopped_by_us = False
-    streamer = None
+    motion = Motion()
     try:
         ident = sess.connect()
         sess.log(f"run '{sc.name}' mode {mode}, config CRC 0x{crc:08X}, {K + 1} ticks")
@@ -441,71 +549,19 @@ def run_scenario(scenario, port: str, out, mode: str = "onboard", home=None,
             raise RunError(f"the rig is {STATE_NAMES[first_tlm['state']]}, not ready to move",
                            "--port")
         say(f"armed; {mode} motion of '{sc.name}' ({sc.duration:.2f} s)")
-        streamer = None
-        if mode == "onboard":
-            spec = sc.trajectory_spec
-            sess.move(spec["goal"], spec["v_max"], spec["a_max"], spec.get("omega_max") or 0.0,
-                      spec.get("alpha_max") or 0.0)
-        else:
-            cpm = np.array([c["cpm"] for c in sorted(cfg["cables"], key=lambda c: c["index"])])
-            c_ref = (ref.lengths[0] - ref.encoder_lengths) * cpm
-            now = int(sess.telemetry.latest["tick"])
-            tps = sess.telemetry.ticks_per_second() or cfg["rig"]["rate_hz"]
-            lead = max(16, math.ceil(0.15 * tps))
-            tick0 = now + lead
-            streamer = Streamer(sess, c_ref, tick0)
-        last_tick = -1
-        moving_seen = False
-        # wake every few milliseconds of wall time (not every tick: the reader, the
-        # heartbeat and the recorder share this process)
+        cpm = np.array([c["cpm"] for c in sorted(cfg["cables"], key=lambda c: c["index"])])
+        # wake every few milliseconds of wall time (not every tick)
         every = max(1, int(PACE * sess.ticks_per_second()))
-        while True:
-            latest = sess.telemetry.wait_tick(last_tick + every, 0.02)
-            if sess.disconnected:
-                raise Disconnected(sess.disconnected, "--port")
-            if streamer is not None and not streamer.done:
-                streamer.pump()
-            if latest is None:
-                continue
-            tick = int(latest["tick"])
-            state = STATE_NAMES.get(latest["state"], "?")
-            if tick0 is None and state == "MOVING":
-                tick0 = tick
-                # the frame of the first MOVING tick may have been lost: the MOVE started
-                # one tick after the ARMED frame before it
-                prev = [f for _, f in sess.telemetry.frames[-64:] if int(f["tick"]) < tick]
-                if prev and STATE_NAMES.get(prev[-1]["state"]) == "ARMED":
-                    tick0 = int(prev[-1]["tick"]) + 1
-            if tick != last_tick:
-                last_tick = tick
-                if tick0 is not None and progress is not None:
-                    progress(min(1.0, max(0.0, (tick - tick0) / max(1, K))))
-            if state == "MOVING":
-                moving_seen = True
-            if state == "FAULT":
-                if streamer is not None:
-                    streamer.cancel()
-                st = sess.status()
-                status = "fault"
-                message = f"the rig stopped (category 0): {_fault_text(latest, st)}"
-                break
-            if state in ("STOPPING", "DISARMED") and (moving_seen or state == "STOPPING"):
-                if streamer is not None:
-                    streamer.cancel()
-                sess.wait_state(("ARMED", "DISARMED", "FAULT"), 30.0)
-                st = sess.status()
-                status = "stopped"
-                message = (f"the rig stopped (category 1, cause {st['stop_cause']}), state "
-                           f"{st['state']}")
-                break
-            if tick0 is not None and tick >= tick0 + K:
-                break
+        follow_motion(sess, sc, ref, cpm, mode, sess.telemetry.frames, K, motion, progress,
+                      every)
+        status, message, tick0 = motion.status, motion.message, motion.tick0
     except KeyboardInterrupt:
         status, message = "interrupted", "interrupted: controlled stop"
         stopped_by_us = True
+        tick0 = motion.tick0
         try:
-            if streamer is not None:
-                streamer.cancel()
+            if motion.streamer is not None:
+                motion.streamer.cancel()
             sess.stop()
             sess.wait_state(("ARMED", "DISARMED", "FAULT"), 30.0)
             if STATE_NAMES.get((sess.telemetry.latest or {}).get("state")) == "ARMED":
@@ -513,18 +569,20 @@ def run_scenario(scenario, port: str, out, mode: str = "onboard", home=None,
         except SessionError as exc:
             message += f" ({exc})"
     except Disconnected as exc:
+        tick0 = motion.tick0
         status, message = "disconnected", (f"the port '{port}' closed during the run: {exc}; "
                                            "the rig stops by itself when its heartbeat times "
                                            "out")
     except (Refused, RunError, SessionError) as exc:
+        tick0 = motion.tick0
         if tick0 is None:
             sess.close()
             rec.close()
             raise RunError(str(exc), exc.field) from None
         status, message = "stopped", str(exc)
         try:  # whatever went wrong with the host, bring the rig to rest
-            if streamer is not None:
-                streamer.cancel()
+            if motion.streamer is not None:
+                motion.streamer.cancel()
             sess.stop()
             sess.wait_state(("ARMED", "DISARMED", "FAULT"), 30.0)
         except SessionError:

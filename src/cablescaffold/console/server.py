@@ -1,0 +1,501 @@
+"""The console's web application (FastAPI on uvicorn) and its server.
+
+- ``GET /``: the page (``static/index.html``; its script, style sheet and nothing else,
+  all shipped in the package);
+- ``GET /api/status``: the live state as JSON (what the page draws, plus the firmware's
+  identity, the clients and who controls);
+- ``POST /api/estop``: the emergency stop without the websocket (the page falls back to it;
+  needs the header ``X-Console-Request``, which a page of another site cannot send);
+- ``GET /api/runs``, ``/api/runs/ID.zip``, ``/api/runs/ID/FILE``: a finished run's files;
+- ``WS /ws``: the live data and the commands. One broadcast task builds the compact state
+  at a fixed rate (:data:`RATE_HZ`, in a thread of its own: it never waits on the rig or on
+  a command) and hands it to every client's sender: a client that has not taken the last
+  state when the next is ready loses the old one (counted, reported to it each second);
+  replies and events are queued in order. Commands run in worker threads; the emergency
+  stop has a thread of its own, never queued behind another command.
+
+Messages from the page are JSON objects ``{"id": N, "cmd": NAME, ...}``; every one gets a
+``{"type": "reply", "id": N, "ok": ..., "message": ...}``. A malformed message, an unknown
+command, a bad field, a command from a watching (read-only) client, a command out of order
+or a jog outside the workspace is refused with the reason, and nothing is sent to the rig.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import io
+import itertools
+import json
+import socket
+import sys
+import time
+import zipfile
+from collections import deque
+from concurrent.futures import ThreadPoolExecutor
+from contextlib import asynccontextmanager
+from importlib import resources
+from pathlib import Path
+
+from fastapi import FastAPI, Request, WebSocket, WebSocketDisconnect
+from fastapi.responses import HTMLResponse, JSONResponse, Response
+from fastapi.staticfiles import StaticFiles
+
+from .. import validate as V
+from ..errors import InputError
+from .auth import COOKIE, Lease, host_allowed, is_loopback, origin_allowed, token_ok
+from .backend import RUN_FILES, ConsoleRefused, RigConsole
+
+__all__ = ["create_app", "serve", "parse_bind", "RATE_HZ", "COMMANDS", "DEFAULT_BIND"]
+
+#: live states per second sent to each page
+RATE_HZ = 30.0
+#: default address of the console
+DEFAULT_BIND = ("127.0.0.1", 8765)
+#: largest message from a page, bytes
+MAX_MESSAGE = 128 * 1024
+#: queued replies and events per client before it is dropped as too slow
+MAX_QUEUED = 500
+#: commands that need control of the rig (the lease)
+CONTROL_COMMANDS = ("connect", "home", "arm", "disarm", "jog", "run", "stop", "clear")
+COMMANDS = CONTROL_COMMANDS + ("estop", "take_control", "release_control", "ping")
+
+
+def parse_bind(text: str, name: str = "--http") -> tuple[str, int]:
+    """``HOST:PORT`` (IPv6 in brackets; port 0: any free port)."""
+    V.string(name, text, error=ConsoleRefused, max_len=300, nonempty=True)
+    host, sep, port = text.rpartition(":")
+    if not sep or not host:
+        raise ConsoleRefused(f"{name}: expected HOST:PORT, got {V.short_repr(text)}", name)
+    host = host[1:-1] if host.startswith("[") and host.endswith("]") else host
+    if not port.isdigit() or len(port) > 5 or not 0 <= int(port) <= 65535:
+        raise ConsoleRefused(f"{name}: the port must be 0..65535, got {V.short_repr(port)}",
+                             name)
+    if not host or any(c.isspace() for c in host):
+        raise ConsoleRefused(f"{name}: bad host {V.short_repr(host)}", name)
+    return host, int(port)
+
+
+class _Client:
+    def __init__(self, cid: int, ws):
+        self.id, self.ws = cid, ws
+        self.msgs: deque[str] = deque()
+        self.state: str | None = None
+        self.wake = asyncio.Event()
+        self.dropped = 0
+        self.sent = 0
+        self.closed = False
+
+    def push_state(self, text: str) -> None:
+        if self.state is not None:
+            self.dropped += 1
+        self.state = text
+        self.wake.set()
+
+    def push(self, obj) -> None:
+        if len(self.msgs) >= MAX_QUEUED:
+            self.closed = True
+        else:
+            self.msgs.append(obj if isinstance(obj, str) else _dumps(obj))
+        self.wake.set()
+
+
+def _dumps(obj) -> str:
+    return json.dumps(obj, separators=(",", ":"), allow_nan=False, default=_default)
+
+
+def _default(o):
+    import numpy as np
+
+    if isinstance(o, np.integer):
+        return int(o)
+    if isinstance(o, np.floating):
+        return float(o)
+    if isinstance(o, np.ndarray):
+        return o.tolist()
+    if isinstance(o, Path):
+        return str(o)
+    raise TypeError(type(o).__name__)
+
+
+def create_app(console: RigConsole, token: str | None = None, loopback: bool = True,
+               rate_hz: float = RATE_HZ, defaults: dict | None = None):
+    """The web application of ``console``.
+
+    Parameters
+    ----------
+    console : RigConsole
+    token : str, optional
+        Required on every request but the static files (None: none).
+    loopback : bool
+        Answer only a loopback ``Host`` (a console bound to a loopback address).
+    rate_hz : float
+        Live states per second.
+    defaults : dict, optional
+        What the page fills in first (``home_pose``).
+    """
+    static = resources.files("cablescaffold.console").joinpath("static")
+    clients: dict[int, _Client] = {}
+    lease = Lease()
+    ids = itertools.count(1)
+    cmd_pool = ThreadPoolExecutor(max_workers=4, thread_name_prefix="cs-console-cmd")
+    estop_pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="cs-console-estop")
+    snap_pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="cs-console-snap")
+    stats = {"broadcasts": 0, "late": 0, "build_ms": 0.0}
+    r = console.rig
+    home_default = (defaults or {}).get("home_pose") or [r.frame_width / 2,
+                                                         r.frame_height / 2, 0.0]
+
+    def build():
+        """One state for every client (the snapshot thread)."""
+        t0 = time.perf_counter()
+        snap = console.snapshot()
+        snap["controller"] = lease.holder
+        snap["clients"] = len(clients)
+        pose = snap.get("ref_pose") or snap.get("pose")
+        ws = None
+        v0 = console.ws_version
+        console.workspace_update(pose[2] if pose else 0.0)
+        if console.ws_version != v0:
+            ws = _dumps(console.ws_msg)
+        stats["build_ms"] = (time.perf_counter() - t0) * 1e3
+        return _dumps(snap), ws
+
+    async def broadcaster():
+        loop = asyncio.get_running_loop()
+        period = 1.0 / rate_hz
+        nxt = loop.time()
+        ev_seq = console.events_since(0)[-1][0] if console.events else 0
+        path_v = console.path_version
+        while True:
+            nxt += period
+            try:
+                state, ws = await loop.run_in_executor(snap_pool, build)
+            except Exception as exc:  # never stop broadcasting
+                state, ws = _dumps({"type": "state", "t": time.time(), "error":
+                                    f"internal error: {type(exc).__name__}: {exc}"}), None
+            extra = []
+            if ws is not None:
+                extra.append(ws)
+            if console.path_version != path_v:
+                path_v = console.path_version
+                extra.append(_dumps({"type": "path", **console.path}))
+            for seq, level, text in console.events_since(ev_seq):
+                ev_seq = seq
+                extra.append(_dumps({"type": "event", "level": level, "text": text}))
+            for c in list(clients.values()):
+                for m in extra:
+                    c.push(m)
+                c.push_state(state)
+            stats["broadcasts"] += 1
+            delay = nxt - loop.time()
+            if delay < -period:
+                stats["late"] += 1
+                nxt = loop.time()
+            await asyncio.sleep(max(0.0, delay))
+
+    async def reporter():
+        while True:
+            await asyncio.sleep(1.0)
+            for c in list(clients.values()):
+                c.push({"type": "client", "you": c.id, "dropped": c.dropped, "sent": c.sent,
+                        "controller": lease.holder})
+
+    @asynccontextmanager
+    async def lifespan(app):
+        tasks = [asyncio.create_task(broadcaster()), asyncio.create_task(reporter())]
+        try:
+            yield
+        finally:
+            for t in tasks:
+                t.cancel()
+            for pool in (cmd_pool, estop_pool, snap_pool):
+                pool.shutdown(wait=False, cancel_futures=True)
+
+    app = FastAPI(title="cablescaffold console", docs_url=None, redoc_url=None,
+                  openapi_url=None, lifespan=lifespan)
+    app.state.console = console
+    app.state.clients = clients
+    app.state.lease = lease
+    app.state.stats = stats
+
+    @app.middleware("http")
+    async def guard(request: Request, call_next):
+        if not host_allowed(request.headers.get("host"), loopback):
+            return JSONResponse({"error": "this console answers only to a loopback address "
+                                 "(Host header refused)"}, status_code=421)
+        if request.url.path.startswith("/static/") or request.url.path == "/":
+            return await call_next(request)
+        if not _authorised(request):
+            return JSONResponse({"error": "token required: open the address the console "
+                                 "printed (with ?token=...)"}, status_code=401)
+        return await call_next(request)
+
+    def _authorised(conn) -> bool:
+        given = (conn.query_params.get("token") or conn.headers.get("x-console-token")
+                 or conn.cookies.get(COOKIE))
+        return token_ok(given, token)
+
+    @app.get("/", response_class=HTMLResponse)
+    async def index(request: Request):
+        if not _authorised(request):
+            return HTMLResponse("<!doctype html><title>cablescaffold console</title><p>This "
+                                "console needs its token: open the address it printed "
+                                "(…/?token=…).</p>", status_code=401)
+        html = static.joinpath("index.html").read_text(encoding="utf-8")
+        resp = HTMLResponse(html, headers={"Cache-Control": "no-store"})
+        if token is not None:
+            resp.set_cookie(COOKIE, token, httponly=True, samesite="strict")
+        return resp
+
+    app.mount("/static", StaticFiles(directory=str(static)), name="static")
+
+    @app.get("/api/status")
+    async def api_status():
+        state, _ = await asyncio.get_running_loop().run_in_executor(snap_pool, build)
+        out = json.loads(state)
+        out |= {"identity": console.identity, "clients": sorted(clients),
+                "controller": lease.holder, "rig": console.rig_description(),
+                "server": {"rate_hz": rate_hz, **stats},
+                "runs": sorted(console.runs)}
+        return JSONResponse(json.loads(_dumps(out)))
+
+    @app.post("/api/estop")
+    async def api_estop(request: Request):
+        if "x-console-request" not in request.headers:
+            return JSONResponse({"ok": False, "message": "header X-Console-Request required"},
+                                status_code=400)
+        ok, msg = await _run(estop_pool, console.estop)
+        return JSONResponse({"ok": ok, "message": msg}, status_code=200 if ok else 409)
+
+    @app.get("/api/runs")
+    async def api_runs():
+        return JSONResponse([{"id": j.id, "name": j.name, "status": j.status,
+                              "done": j.done, "files": j.files}
+                             for j in console.runs.values()])
+
+    def _job(rid: str):
+        job = console.runs.get(rid)
+        if job is None or not job.done or not job.files:
+            return None
+        return job
+
+    @app.get("/api/runs/{rid}.zip")
+    async def api_run_zip(rid: str):
+        job = _job(rid)
+        if job is None:
+            return JSONResponse({"error": f"no finished run {V.short_repr(rid)}"},
+                                status_code=404)
+        buf = io.BytesIO()
+        with zipfile.ZipFile(buf, "w", zipfile.ZIP_DEFLATED) as z:
+            for name in job.files:
+                z.write(job.out / name, f"{job.id}/{name}")
+        return Response(buf.getvalue(), media_type="application/zip", headers={
+            "Content-Disposition": f'attachment; filename="{job.id}.zip"'})
+
+    @app.get("/api/runs/{rid}/{name}")
+    async def api_run_file(rid: str, name: str):
+        job = _job(rid)
+        if job is None or name not in RUN_FILES or name not in job.files:
+            return JSONResponse({"error": "no such file"}, status_code=404)
+        data = (job.out / name).read_bytes()
+        kind = {"json": "application/json", "csv": "text/csv", "log": "text/plain"}.get(
+            name.rsplit(".", 1)[-1], "application/octet-stream")
+        return Response(data, media_type=kind, headers={
+            "Content-Disposition": f'attachment; filename="{name}"'})
+
+    async def _run(pool, fn, *args, **kwargs) -> tuple[bool, str]:
+        loop = asyncio.get_running_loop()
+        try:
+            msg = await loop.run_in_executor(pool, lambda: fn(*args, **kwargs))
+            return True, msg
+        except InputError as exc:
+            return False, str(exc)
+        except Exception as exc:  # a bug, said as such; the server goes on
+            return False, f"internal error ({type(exc).__name__}: {exc})"
+
+    def _roles():
+        for c in list(clients.values()):
+            c.push({"type": "role", "you": c.id, "controller": lease.holder})
+
+    async def handle(c: _Client, text: str) -> dict:
+        try:
+            msg = json.loads(text)
+        except (ValueError, RecursionError):
+            return {"ok": False, "message": "malformed message: not JSON"}
+        if not isinstance(msg, dict):
+            return {"ok": False, "message": "malformed message: expected a JSON object"}
+        mid = msg.get("id")
+        out = {"id": mid if isinstance(mid, int) and not isinstance(mid, bool) else None}
+        cmd = msg.get("cmd")
+        out["cmd"] = cmd if isinstance(cmd, str) and len(cmd) < 40 else None
+        try:
+            V.string("cmd", cmd, error=ConsoleRefused, max_len=40)
+            V.choice("cmd", cmd, COMMANDS, error=ConsoleRefused)
+            allowed = {"id", "cmd", "pose", "axis", "step", "target", "scenario", "toml",
+                       "filename", "mode", "client_time"}
+            extra = sorted(set(msg) - allowed)
+            if extra:
+                raise ConsoleRefused(f"{cmd}: unknown field {V.short_repr(extra[0])}",
+                                     extra[0])
+        except InputError as exc:
+            return out | {"ok": False, "message": f"malformed message: {exc}"}
+        if cmd == "ping":
+            return out | {"ok": True, "message": "pong"}
+        if cmd == "estop":  # every client, any state
+            ct = msg.get("client_time")
+            ct = ct if isinstance(ct, int | float) and not isinstance(ct, bool) else None
+            ok, m = await _run(estop_pool, console.estop, ct)
+            return out | {"ok": ok, "message": m}
+        if cmd == "take_control":
+            ok, m = lease.take(c.id)
+            _roles()
+            if ok:
+                console.event(f"client {c.id} took control")
+            return out | {"ok": ok, "message": m}
+        if cmd == "release_control":
+            ok = lease.release(c.id)
+            _roles()
+            if ok:
+                console.event(f"client {c.id} released control")
+            return out | {"ok": ok, "message": "released" if ok else "you do not control"}
+        if not lease.controls(c.id):
+            who = (f"client {lease.holder} controls the rig" if lease.holder is not None
+                   else "no client controls the rig: press Take control")
+            return out | {"ok": False, "message": f"{cmd} refused: this page only watches "
+                          f"(read-only); {who}"}
+        args = {k: msg[k] for k in msg if k not in ("id", "cmd", "client_time")}
+        fn = {"connect": console.connect, "home": console.home, "arm": console.arm,
+              "disarm": console.disarm, "jog": console.jog, "run": console.start_run,
+              "stop": console.stop, "clear": console.clear}[cmd]
+        try:
+            _check_args(cmd, args)
+        except InputError as exc:
+            return out | {"ok": False, "message": str(exc)}
+        ok, m = await _run(cmd_pool, fn, **args)
+        return out | {"ok": ok, "message": m}
+
+    @app.websocket("/ws")
+    async def ws_endpoint(ws: WebSocket):
+        host = ws.headers.get("host")
+        if (not host_allowed(host, loopback) or not origin_allowed(ws.headers.get("origin"), host)
+                or not _authorised(ws)):
+            await ws.close(code=1008)
+            return
+        await ws.accept()
+        c = _Client(next(ids), ws)
+        clients[c.id] = c
+        controls = lease.join(c.id)
+        c.push({"type": "hello", "you": c.id, "controller": lease.holder,
+                "rig": console.rig_description(), "scenarios": console.scenario_names(),
+                "limits": console.limits, "home_pose": home_default, "rate_hz": rate_hz,
+                "port": console.port, "virtual": console.virtual is not None})
+        if console.ws_msg is not None:
+            c.push(console.ws_msg)
+        c.push({"type": "path", **console.path})
+        for _, level, text in console.events_since(0)[-20:]:
+            c.push({"type": "event", "level": level, "text": text})
+        console.event(f"client {c.id} connected ({'controls' if controls else 'watches'})")
+        _roles()
+
+        async def sender():
+            while not c.closed:
+                await c.wake.wait()
+                c.wake.clear()
+                while c.msgs:
+                    await ws.send_text(c.msgs.popleft())
+                    c.sent += 1
+                if c.state is not None:
+                    s, c.state = c.state, None
+                    await ws.send_text(s)
+                    c.sent += 1
+            await ws.close(code=1013)
+
+        task = asyncio.create_task(sender())
+        try:
+            while True:
+                text = await ws.receive_text()
+                if len(text) > MAX_MESSAGE:
+                    c.push({"type": "reply", "id": None, "ok": False,
+                            "message": f"malformed message: longer than {MAX_MESSAGE} bytes"})
+                    continue
+                reply = await handle(c, text)
+                c.push({"type": "reply", **reply})
+        except (WebSocketDisconnect, RuntimeError):
+            pass
+        finally:
+            task.cancel()
+            clients.pop(c.id, None)
+            if lease.release(c.id):
+                console.event(f"client {c.id} left; no one controls the rig (it keeps its "
+                              "state: closing a page is not a stop)")
+            _roles()
+
+    return app
+
+
+def _check_args(cmd: str, args: dict) -> None:
+    """The fields each command takes (their values are checked by the console)."""
+    takes = {"connect": (), "arm": (), "disarm": (), "stop": (), "clear": (),
+             "home": ("pose",), "jog": ("axis", "step", "target"),
+             "run": ("scenario", "toml", "filename", "mode")}[cmd]
+    for k in args:
+        if k not in takes:
+            raise ConsoleRefused(f"{cmd}: takes no field {k!r}", k)
+    if cmd == "home" and "pose" not in args:
+        raise ConsoleRefused("home: give the pose the platform sits at (pose [x, y, theta])",
+                             "pose")
+    if cmd == "jog" and ("target" in args) == ("axis" in args or "step" in args):
+        raise ConsoleRefused("jog: give axis and step, or a target", "target")
+    if cmd == "jog" and "target" not in args and not ("axis" in args and "step" in args):
+        raise ConsoleRefused("jog: give both axis and step", "step")
+    if cmd == "run" and ("toml" in args) == ("scenario" in args):
+        raise ConsoleRefused("run: give a built-in scenario or an uploaded TOML", "scenario")
+    if cmd == "run" and args.get("scenario") is not None:
+        args["name"] = args.pop("scenario")
+
+
+def serve(console: RigConsole, host: str = DEFAULT_BIND[0], port: int = DEFAULT_BIND[1],
+          token: str | None = None, out=sys.stdout, rate_hz: float = RATE_HZ,
+          defaults: dict | None = None) -> None:
+    """Bind, print the address (the first line: ``operator console on URL``), serve until
+    SIGINT or SIGTERM. A non-loopback ``host`` needs a ``token``."""
+    import uvicorn
+
+    loopback = is_loopback(host)
+    if not loopback and token is None:
+        raise ConsoleRefused(f"--http: {host} is not a loopback address: a token is required",
+                             "--http")
+    fam = socket.AF_INET6 if ":" in host else socket.AF_INET
+    try:
+        infos = socket.getaddrinfo(host, port, fam if ":" in host else socket.AF_UNSPEC,
+                                   socket.SOCK_STREAM)
+    except socket.gaierror as exc:
+        raise ConsoleRefused(f"--http: cannot resolve {V.short_repr(host)}: {exc}",
+                             "--http") from None
+    fam, _, _, _, addr = infos[0]
+    sock = socket.socket(fam, socket.SOCK_STREAM)
+    sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+    try:
+        sock.bind(addr)
+    except OSError as exc:
+        sock.close()
+        raise ConsoleRefused(f"--http: cannot listen on {host}:{port}: {exc.strerror}",
+                             "--http") from None
+    sock.listen(64)
+    real = sock.getsockname()[1]
+    shown = f"[{host}]" if ":" in host else host
+    url = f"http://{shown}:{real}/" + (f"?token={token}" if token else "")
+    app = create_app(console, token=token, loopback=loopback, rate_hz=rate_hz,
+                     defaults=defaults)
+    cfg = uvicorn.Config(app, log_level="warning", ws_max_size=MAX_MESSAGE * 2,
+                         timeout_graceful_shutdown=2, lifespan="on", access_log=False)
+    server = uvicorn.Server(cfg)
+    out.write(f"operator console on {url}\n")
+    if token:
+        out.write(f"token {token} (required: bound to a non-loopback address)\n")
+    out.write(f"rig on {console.port}" + (" (virtual rig)" if console.virtual else "") + "\n")
+    out.flush()
+    try:
+        server.run(sockets=[sock])
+    finally:
+        sock.close()
