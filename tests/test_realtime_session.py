@@ -18,7 +18,6 @@ from cablescaffold.realtime.session import ProtocolMismatch, Refused, Session  #
 from cablescaffold.realtime.telemetry import Recorder, TelemetryMonitor, read_telemetry  # noqa: E402,E501
 from cablescaffold.realtime.transport import PortError, Transport  # noqa: E402
 from cablescaffold.realtime.virtual import (  # noqa: E402
-    BackendUnavailable,
     Faults,
     SimavrBackend,
     VirtualRig,
@@ -146,9 +145,14 @@ def test_heartbeat_holds_and_its_loss_stops(rig, config):
     assert st["counters"]["heartbeat_losses"] == 1
 
 
-def test_simavr_backend_is_a_clean_refusal():
-    with pytest.raises(BackendUnavailable, match="not available yet"):
-        SimavrBackend("build/cablescaffold.elf")
+def test_simavr_backend_refuses_a_missing_elf():
+    """The firmware-in-the-loop backend (tests/test_realtime_simavr.py runs it) names the
+    option and the way to build the ELF when it is not there."""
+    from cablescaffold.realtime.simavr import HarnessError
+
+    with pytest.raises(HarnessError, match="no such file .build it: make -C firmware") as info:
+        SimavrBackend("no/such/cablescaffold.elf")
+    assert info.value.field == "--firmware"
 
 
 @pytest.mark.parametrize("text, ok", [("stall:1@2", True), ("cord-break:4", True),
