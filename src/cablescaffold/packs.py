@@ -20,6 +20,7 @@ Nothing here imports numba: the command line's quick commands import the model w
 
 from __future__ import annotations
 
+import math
 from typing import Any, NamedTuple
 
 import numpy as np
@@ -140,19 +141,28 @@ class Pack:
 
     def _array(self, f: Field, value, n: int, rows: int | None) -> np.ndarray:
         dt = _NP_TYPES[f.dtype]
+        if rows is None and f.shape == "scalar" and isinstance(value, int | float | np.number):
+            # a plain number: no array round trip (packs are built for every run)
+            v = float(value) if dt is np.float64 else int(value)
+            if dt is np.float64 and not math.isfinite(v):
+                raise ValueError(f"{self.name}.{f.name}: must be finite")
+            return v
         shape = {"scalar": (), "cable": (n,), "point": (n, 2)}[f.shape]
         if rows is not None:
             if f.shape == "scalar":
                 raise ValueError(f"{self.name}.{f.name}: a table pack has no scalar fields")
             shape = (rows, *shape)
-        a = np.asarray(value, dtype=float if dt is np.float64 else None)
+        a = value if isinstance(value, np.ndarray) and value.dtype == dt else np.asarray(
+            value, dtype=float if dt is np.float64 else None)
         if a.shape != shape:
             try:
                 a = np.broadcast_to(a, shape)
             except ValueError:
                 raise ValueError(f"{self.name}.{f.name}: expected shape {shape}, got "
                                  f"{np.shape(value)}") from None
-        if dt is np.float64 and not np.all(np.isfinite(a)):
+        # tables (a plan's rows, made every run) are not scanned: a non-finite entry there
+        # reaches the state, which the closed loop checks every period (SimulationDiverged)
+        if rows is None and dt is np.float64 and not np.all(np.isfinite(a)):
             raise ValueError(f"{self.name}.{f.name}: must be finite")
         # contiguous and writeable, copied only when it is not (a read-only array would be
         # another type to the compiled kernels: another compilation)
@@ -184,11 +194,12 @@ class Pack:
         out = {}
         for f in self.fields:
             a = self._array(f, values[f.name], n, None)
-            out[f.name] = a.item() if f.shape == "scalar" else a
+            out[f.name] = a.item() if isinstance(a, np.ndarray) and f.shape == "scalar" else a
         return self.type(**out)
 
     def table(self, rows: int, n: int, **values):
-        """The table named tuple (:attr:`table_type`): every field ``(rows, n)``."""
+        """The table named tuple (:attr:`table_type`): every field ``(rows, n)``, checked for
+        names and shapes (not scanned for non-finite entries: see :meth:`_array`)."""
         if self.table_type is None:
             raise ValueError(f"pack {self.name} has no table form")
         self._check_names(values)

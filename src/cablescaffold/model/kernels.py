@@ -21,7 +21,7 @@ NULL_RTOL = 1e-10
 METHOD_CODES = {"min": 0, "mid": 1, "closest": 2}
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", inline="always")
 def cable_geometry(anchors, attachments, i, x, y, c, s):
     """Geometry of cable ``i`` at pose (x, y) with ``c, s = cos, sin(theta)``: the attachment
     offset ``R c_i`` (ox, oy), m, the length l, m, and the unit vector towards the anchor

@@ -83,7 +83,9 @@ def platform_wrench(rig: Rig, accelerations=None) -> np.ndarray:
     np.multiply(-rig.mass, acc[..., 0], out=w[..., 0])
     np.multiply(-rig.mass, acc[..., 1], out=w[..., 1])
     np.multiply(-rig.inertia, acc[..., 2], out=w[..., 2])
-    w += g
+    for j in range(3):  # the weight's non-zero components only (one pass fewer each)
+        if g[j] != 0.0:
+            w[..., j] += g[j]
     return w
 
 
