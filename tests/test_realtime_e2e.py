@@ -167,7 +167,9 @@ def test_host_killed_mid_move_gives_a_controlled_stop(virtual, tmp_path):
 
 
 def test_line_noise_is_counted_and_safe(virtual, tmp_path):
-    rig = virtual("--pose", *START1, "--speed", "10", "--noise", "1e-3", "--seed", "3")
+    # streamed at --speed 3 for the same reason as test_run_matches_simulate (the queue's
+    # lead in wall time on a loaded machine)
+    rig = virtual("--pose", *START1, "--speed", "3", "--noise", "1e-3", "--seed", "3")
     out = tmp_path / "run"
     p = cli("run", "paper-test1", "--port", rig.port, "--out", str(out), "--stream",
             "--home", *START1, "--heartbeat-ms", "2000", check=False)
@@ -184,7 +186,12 @@ def test_line_noise_is_counted_and_safe(virtual, tmp_path):
     assert steps.max() < 20.0, steps.max()
     rig.stop()
     line = json.loads((rig.log / "rig.json").read_text())["line"]
-    assert line["corrupted_out"] > 0 and line["corrupted_in"] > 0
+    # the noise did corrupt both directions wherever enough bytes crossed for it to show:
+    # at 1e-3 per byte, 5000 bytes give 5 corruptions on average (none: p = e^-5 = 0.7 %)
+    for way in ("out", "in"):
+        if line[f"bytes_{way}"] >= 5000:
+            assert line[f"corrupted_{way}"] > 0, line
+    assert line["bytes_out"] >= 5000  # telemetry alone: 61 bytes a tick
 
 
 def test_port_closed_mid_run(virtual, tmp_path):
