@@ -130,13 +130,18 @@ def test_boot_drives_pwm_low_first_and_answers_identify(elf):
     assert r.resets == []
 
 
+# when the registers are read: well after boot (about 3 ms, growing with the core's RAM, which
+# the C runtime and cs_core_init clear), well before the 64 ms watchdog could matter
+PEEK_AT = 0.010
+
+
 def test_peripherals_are_set_up_as_documented(elf):
     s = S.ProtoScript()
     for name in ("TCCR1A", "TCCR1B", "TIMSK1", "TCCR2A", "TCCR2B", "TCCR4A", "TCCR4B",
                  "TCCR5A", "TCCR5B", "UCSR0A", "UCSR0B", "UCSR0C", "ADMUX", "EICRA", "EIMSK",
                  "WDTCSR"):
-        s.peek(0.003, S.REG[name], 1)
-    s.peek(0.003, S.REG["OCR1A"], 2).peek(0.003, S.REG["UBRR0"], 2).end(0.004)
+        s.peek(PEEK_AT, S.REG[name], 1)
+    s.peek(PEEK_AT, S.REG["OCR1A"], 2).peek(PEEK_AT, S.REG["UBRR0"], 2).end(PEEK_AT + 0.001)
     r = S.run(elf, s)
     reg = {a: d for _, a, d in r.peeks}
     get = {n: reg[S.REG[n]][0] for n in S.REG if S.REG[n] in reg}
