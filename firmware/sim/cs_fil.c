@@ -79,6 +79,8 @@
 #include <sim_io.h>
 #include <sim_irq.h>
 
+#include "simavr_fixes.h"
+
 #define NENC 4
 #define NPWM 8
 #define GLITCH_CYCLES 4
@@ -375,26 +377,11 @@ static void on_tick_pin(avr_irq_t *irq, uint32_t value, void *param)
     pwm_sample(avr->cycle);
 }
 
-/* EIFR: a one written to a flag clears that pending external interrupt (datasheet, EIFR);
- * zeros leave the flags alone. simavr 1.6 keeps the flags and would run the handler again. */
 static void on_eifr_write(avr_t *a, avr_io_addr_t addr, uint8_t v, void *param)
 {
-    avr_int_table_p t = &a->interrupts;
-    int i;
     (void)addr;
     (void)param;
-    for (i = 0; i < t->vector_count; ++i) {
-        avr_int_vector_t *vec = t->vector[i];
-        /* INTn is vector n + 1 on the ATmega2560 (INT0..INT7: vectors 1..8) */
-        if (vec->vector >= 1 && vec->vector <= 8 && (v & (1u << (vec->vector - 1))))
-            avr_clear_interrupt(a, vec);
-    }
-}
-
-static void sleep_noop(avr_t *a, avr_cycle_count_t how_long)
-{
-    (void)a;
-    (void)how_long;
+    simfix_eifr_write(a, v, NULL); /* simavr_fixes.h */
 }
 
 static void on_reset(avr_t *a)
@@ -407,13 +394,8 @@ static void on_reset(avr_t *a)
 /* What simavr's reset sets up in a way this harness cannot use, redone after every reset. */
 static void fix_after_reset(void)
 {
-    uint32_t flags = 0;
     int i;
-    for (i = 0; i < 8; ++i)
-        avr_extint_set_strict_lvl_trig(avr, (uint8_t)i, 0);
-    avr_ioctl(avr, AVR_IOCTL_UART_GET_FLAGS('0'), &flags);
-    flags &= ~(uint32_t)(AVR_UART_FLAG_STDIO | AVR_UART_FLAG_POLL_SLEEP);
-    avr_ioctl(avr, AVR_IOCTL_UART_SET_FLAGS('0'), &flags);
+    simfix_after_reset(avr);
     for (i = 0; i < NENC; ++i)
         avr_raise_irq(irq_adc[i], adc_mv[i]);
     enc_drive_all();
@@ -632,7 +614,7 @@ int main(int argc, char **argv)
     avr_load_firmware(avr, &fw);
     if (!avr->vcc)
         avr->vcc = avr->avcc = avr->aref = 5000;
-    avr->sleep = sleep_noop;
+    avr->sleep = simfix_noop_sleep;
     avr_register_io_write(avr, R_EIFR, on_eifr_write, NULL);
     sim_reset = avr->reset;
     avr->reset = on_reset;

@@ -59,6 +59,8 @@
 #include <sim_io.h>
 #include <sim_irq.h>
 
+#include "simavr_fixes.h"
+
 #define NENC 4
 #define NADC 4
 #define NVEC 57
@@ -523,31 +525,12 @@ static void enc_edge_served(int k, uint64_t at)
     }
 }
 
-/* EIFR: writing a one clears that external-interrupt flag, and the interrupt no longer runs
- * (datasheet, "EIFR"). simavr 1.6 does not model it; the firmware's encoder handler uses it. */
+/* EIFR (simavr_fixes.h), with the edges it serves counted. */
 static void eifr_write(avr_t *a, avr_io_addr_t addr, uint8_t v, void *param)
 {
-    avr_int_table_p t = &a->interrupts;
-    int k, i;
     (void)addr;
     (void)param;
-    for (k = 0; k < 8; ++k) {
-        if (!(v & (1u << k)))
-            continue;
-        for (i = 0; i < t->vector_count; ++i) {
-            avr_int_vector_t *vec = t->vector[i];
-            if (vec->vector == k + 1 && (vec->pending || avr_regbit_get(a, vec->raised))) {
-                avr_clear_interrupt(a, vec);
-                enc_edge_served(k, a->cycle);
-            }
-        }
-    }
-}
-
-static void noop_sleep(avr_t *a, avr_cycle_count_t how_long)
-{
-    (void)a;
-    (void)how_long;
+    simfix_eifr_write(a, v, enc_edge_served);
 }
 
 static void hook_reset(avr_t *a)
@@ -560,13 +543,8 @@ static void hook_reset(avr_t *a)
 /* After every reset: what simavr's reset undoes or sets up in a way these tests cannot use. */
 static void after_reset(void)
 {
-    uint32_t flags = 0;
     int i;
-    for (i = 0; i < 8; ++i)
-        avr_extint_set_strict_lvl_trig(avr, (uint8_t)i, 0);
-    avr_ioctl(avr, AVR_IOCTL_UART_GET_FLAGS('0'), &flags);
-    flags &= ~(uint32_t)(AVR_UART_FLAG_STDIO | AVR_UART_FLAG_POLL_SLEEP);
-    avr_ioctl(avr, AVR_IOCTL_UART_SET_FLAGS('0'), &flags);
+    simfix_after_reset(avr);
     avr_cycle_timer_cancel(avr, harness_timer, NULL);
     avr_cycle_timer_register(avr, 1, harness_timer, NULL);
     depth = 0;
@@ -711,7 +689,7 @@ int main(int argc, char **argv)
     avr_load_firmware(avr, &fw);
     if (!avr->vcc)
         avr->vcc = avr->avcc = avr->aref = 5000;
-    avr->sleep = noop_sleep;
+    avr->sleep = simfix_noop_sleep;
     avr_register_io_write(avr, A_EIFR, eifr_write, NULL);
     orig_reset = avr->reset;
     avr->reset = hook_reset;
