@@ -240,6 +240,32 @@ def test_ctrl_c_stops_and_flushes(virtual, tmp_path):
     assert read_telemetry(out)["tick"].size > 0
 
 
+def test_tension_up_winds_each_cord_until_taut(virtual):
+    """home --tension-up: each cord is wound in until its current rises above the winch's
+    sliding (dry-friction) current, bounded by the travel and current limits; afterwards the
+    rig is homed at the pose with every cord carrying tension (ground truth), none beyond
+    its rating, and the platform where it was (within 2 mm: the cords pull it as they
+    tighten, one at a time)."""
+    rig = virtual("--pose", "0.3", "0.35", "0", "--speed", "2")
+    p = cli("home", "--port", rig.port, "--pose", "0.3", "0.35", "0", "--tension-up",
+            "--json")
+    out = json.loads(p.stdout)
+    cords = out["tension_up"]["cords"]
+    assert [c["cord"] for c in cords] == [1, 2, 3, 4]
+    for c in cords:
+        assert c["result"] == "taut", c
+        assert 0.0 < c["travel"] <= 0.01  # the travel limit, m
+        assert c["current"] <= 2.5  # the current limit, A
+    st = json.loads(cli("status", "--port", rig.port, "--json").stdout)
+    assert st["homed"] and st["state"] == "DISARMED"
+    rig.stop()
+    g = rig.plant()
+    t_max = float(np.min(cs.load_rig("paper").t_max))
+    T = np.column_stack([g[f"tension{i}"] for i in range(1, 5)])
+    assert np.all(T[-1] > 0.0) and np.all(T <= t_max)
+    assert abs(g["x"][-1] - 0.3) < 0.002 and abs(g["y"][-1] - 0.35) < 0.002
+
+
 def test_command_line_home_arm_stop_clear(virtual, tmp_path):
     rig = virtual("--pose", *START1, "--speed", "4", log=False)
     st = json.loads(cli("status", "--port", rig.port, "--json").stdout)
