@@ -569,7 +569,6 @@ static void step(const uint8_t *req, const uint8_t *rx, uint32_t nrx)
 
 int main(int argc, char **argv)
 {
-    elf_firmware_t fw;
     const char *elf = NULL;
     uint32_t hello[4];
     uint8_t req[REQ_SIZE];
@@ -595,26 +594,9 @@ int main(int argc, char **argv)
         pwm_poll = 1;
     if (rx_bits < 10 || rx_bits > 10000)
         fail("--rx-bits: 10 .. 10000", NULL);
-    memset(&fw, 0, sizeof fw);
     if (access(elf, R_OK) != 0)
         fail("cannot read the firmware", elf);
-    if (elf_read_firmware(elf, &fw) != 0)
-        fail("not an AVR ELF", elf);
-    if (!fw.mmcu[0])
-        strcpy(fw.mmcu, "atmega2560");
-    if (!fw.frequency)
-        fw.frequency = 16000000;
-    if (strcmp(fw.mmcu, "atmega2560"))
-        fail("the harness drives the ATmega2560 pin map; the ELF is for", fw.mmcu);
-    avr = avr_make_mcu_by_name(fw.mmcu);
-    if (!avr)
-        fail("simavr does not know the MCU", fw.mmcu);
-    avr_init(avr);
-    avr->log = 0;
-    avr_load_firmware(avr, &fw);
-    if (!avr->vcc)
-        avr->vcc = avr->avcc = avr->aref = 5000;
-    avr->sleep = simfix_noop_sleep;
+    avr = simfix_load(elf, fail);
     avr_register_io_write(avr, R_EIFR, on_eifr_write, NULL);
     sim_reset = avr->reset;
     avr->reset = on_reset;
@@ -635,7 +617,7 @@ int main(int argc, char **argv)
 
     hello[0] = MAGIC_HELLO;
     hello[1] = 1;
-    hello[2] = fw.frequency;
+    hello[2] = avr->frequency; /* 16 MHz: simfix_load refuses any other */
     hello[3] = 0;
     write_all(hello, sizeof hello);
     for (;;) {

@@ -636,7 +636,6 @@ static void enc_serviced(void)
 
 int main(int argc, char **argv)
 {
-    elf_firmware_t fw;
     const char *elf = NULL, *script = NULL;
     FILE *sf = stdin;
     int i;
@@ -672,24 +671,7 @@ int main(int argc, char **argv)
     }
     load_script(sf);
 
-    memset(&fw, 0, sizeof fw);
-    if (elf_read_firmware(elf, &fw) != 0)
-        die("cannot read firmware", elf);
-    if (!fw.mmcu[0])
-        strcpy(fw.mmcu, "atmega2560");
-    if (!fw.frequency)
-        fw.frequency = 16000000;
-    if (fw.frequency != 16000000)
-        die("the harness assumes a 16 MHz firmware", NULL);
-    avr = avr_make_mcu_by_name(fw.mmcu);
-    if (!avr)
-        die("unknown MCU", fw.mmcu);
-    avr_init(avr);
-    avr->log = 0;
-    avr_load_firmware(avr, &fw);
-    if (!avr->vcc)
-        avr->vcc = avr->avcc = avr->aref = 5000;
-    avr->sleep = simfix_noop_sleep;
+    avr = simfix_load(elf, die);
     avr_register_io_write(avr, A_EIFR, eifr_write, NULL);
     orig_reset = avr->reset;
     avr->reset = hook_reset;

@@ -9,9 +9,12 @@
 
 #include <stdint.h>
 
+#include <string.h>
+
 #include "avr_extint.h"
 #include "avr_uart.h"
 #include "sim_avr.h"
+#include "sim_elf.h"
 #include "sim_interrupts.h"
 
 /* Clear the pending INTn interrupts whose bits are set in v (INTn is vector n + 1 on the
@@ -51,6 +54,36 @@ static inline void simfix_after_reset(avr_t *avr)
     avr_ioctl(avr, AVR_IOCTL_UART_GET_FLAGS('0'), &flags);
     flags &= ~(uint32_t)(AVR_UART_FLAG_STDIO | AVR_UART_FLAG_POLL_SLEEP);
     avr_ioctl(avr, AVR_IOCTL_UART_SET_FLAGS('0'), &flags);
+}
+
+/* The ELF at path loaded into a new ATmega2560 at 16 MHz (the pin map and the timing both
+ * harnesses assume), 5 V supplies when the ELF gives none, the sleep handler replaced;
+ * fail(message, argument) is called (and must not return) on any error. */
+static inline avr_t *simfix_load(const char *path, void (*fail)(const char *, const char *))
+{
+    elf_firmware_t fw;
+    avr_t *avr;
+    memset(&fw, 0, sizeof fw);
+    if (elf_read_firmware(path, &fw) != 0)
+        fail("cannot read the firmware (not an AVR ELF?)", path);
+    if (!fw.mmcu[0])
+        strcpy(fw.mmcu, "atmega2560");
+    if (!fw.frequency)
+        fw.frequency = 16000000;
+    if (strcmp(fw.mmcu, "atmega2560"))
+        fail("the harness drives the ATmega2560 pin map; the ELF is for", fw.mmcu);
+    if (fw.frequency != 16000000)
+        fail("the harness assumes a 16 MHz firmware", path);
+    avr = avr_make_mcu_by_name(fw.mmcu);
+    if (!avr)
+        fail("simavr does not know the MCU", fw.mmcu);
+    avr_init(avr);
+    avr->log = 0;
+    avr_load_firmware(avr, &fw);
+    if (!avr->vcc)
+        avr->vcc = avr->avcc = avr->aref = 5000;
+    avr->sleep = simfix_noop_sleep;
+    return avr;
 }
 
 #endif /* CS_SIMAVR_FIXES_H */
