@@ -626,32 +626,25 @@ def c_struct_decls() -> str:
 def _c_codec(m: Message) -> str:
     lines = []
     t = f"cs_msg_{m.c_name}_t"
-    # decoder
-    lines.append(f"static inline void cs_decode_{m.c_name}(const uint8_t *p, {t} *m)")
-    lines.append("{")
-    pos = 0
-    for f in m.fields:
-        sz = _TYPES[f.type][1]
-        if f.count == 1:
-            lines.append(f"    m->{f.name} = {_GET[f.type]}(p + {pos});")
-        else:
-            lines.append(f"    {{ uint8_t i; for (i = 0; i < {f.count}u; i++) "
-                         f"m->{f.name}[i] = {_GET[f.type]}(p + {pos} + {sz}u * i); }}")
-        pos += f.size
-    lines.append("}")
-    # encoder
-    lines.append(f"static inline void cs_encode_{m.c_name}(uint8_t *p, const {t} *m)")
-    lines.append("{")
-    pos = 0
-    for f in m.fields:
-        sz = _TYPES[f.type][1]
-        if f.count == 1:
-            lines.append(f"    {_PUT[f.type]}(p + {pos}, m->{f.name});")
-        else:
-            lines.append(f"    {{ uint8_t i; for (i = 0; i < {f.count}u; i++) "
-                         f"{_PUT[f.type]}(p + {pos} + {sz}u * i, m->{f.name}[i]); }}")
-        pos += f.size
-    lines.append("}")
+    # decoder and encoder: the fields in table order, each at its byte offset
+    for kind, args, scalar, array in (
+            ("decode", f"const uint8_t *p, {t} *m", "    m->{n} = {get}(p + {pos});",
+             "m->{n}[i] = {get}(p + {pos} + {sz}u * i);"),
+            ("encode", f"uint8_t *p, const {t} *m", "    {put}(p + {pos}, m->{n});",
+             "{put}(p + {pos} + {sz}u * i, m->{n}[i]);")):
+        lines.append(f"static inline void cs_{kind}_{m.c_name}({args})")
+        lines.append("{")
+        pos = 0
+        for f in m.fields:
+            sub = dict(n=f.name, get=_GET[f.type], put=_PUT[f.type], pos=pos,
+                       sz=_TYPES[f.type][1])
+            if f.count == 1:
+                lines.append(scalar.format(**sub))
+            else:
+                lines.append(f"    {{ uint8_t i; for (i = 0; i < {f.count}u; i++) "
+                             + array.format(**sub) + " }")
+            pos += f.size
+        lines.append("}")
     if m.direction == "h2m":
         lines.append("/* index of the first field out of range or not finite, "
                      "CS_FIELD_NONE if none */")
