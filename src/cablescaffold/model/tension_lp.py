@@ -913,13 +913,10 @@ def _basics_of(cab, na, mark, B):
             k += 1
 
 
-@njit(cache=True, error_model="numpy")
-def _cold_margin(W, w, lo, hi, G, v, res, cab, side, mark, M, rhs, sol, tm):
-    """The margin of a pose in tension space (see above). Returns (code, s, f): code 1 done
-    (``tm`` the max-margin tensions, ``cab``/``side`` its basis, ``res`` the scan), 0 go the
-    null-space way."""
+@njit(error_model="numpy", inline="always")
+def _gram_det(W, G):
+    """Fill ``G = W W^T`` (3, 3); return ``(det G, max |W|)``."""
     n = W.shape[1]
-    # rank and finiteness, with room on the null-space path's test (its own round-off)
     scale = 0.0
     for r in range(3):
         for q in range(r, 3):
@@ -930,11 +927,22 @@ def _cold_margin(W, w, lo, hi, G, v, res, cab, side, mark, M, rhs, sol, tm):
             G[q, r] = acc
         for i in range(n):
             scale = max(scale, abs(W[r, i]))
-    if not (np.isfinite(scale) and np.isfinite(w[0] + w[1] + w[2])):
-        return 0, 0.0, False
     det = (G[0, 0] * (G[1, 1] * G[2, 2] - G[1, 2] * G[2, 1])
            - G[0, 1] * (G[1, 0] * G[2, 2] - G[1, 2] * G[2, 0])
            + G[0, 2] * (G[1, 0] * G[2, 1] - G[1, 1] * G[2, 0]))
+    return det, scale
+
+
+@njit(cache=True, error_model="numpy")
+def _cold_margin(W, w, lo, hi, G, v, res, cab, side, mark, M, rhs, sol, tm):
+    """The margin of a pose in tension space (see above). Returns (code, s, f): code 1 done
+    (``tm`` the max-margin tensions, ``cab``/``side`` its basis, ``res`` the scan), 0 go the
+    null-space way."""
+    n = W.shape[1]
+    # rank and finiteness, with room on the null-space path's test (its own round-off)
+    det, scale = _gram_det(W, G)
+    if not (np.isfinite(scale) and np.isfinite(w[0] + w[1] + w[2])):
+        return 0, 0.0, False
     if not (det > 0.0 and math.sqrt(det) > 1e3 * NULL_RTOL * max(scale ** 3, 1e-300)):
         return 0, 0.0, False
     if not _pair_scan(W, w, lo, hi, v, res):
@@ -958,20 +966,7 @@ def _cold_margin(W, w, lo, hi, G, v, res, cab, side, mark, M, rhs, sol, tm):
 def _gram_rank(W, G):
     """``G = W W^T``; True when W has rank 3 by the test of the null-space path
     (``sqrt(det(W W^T)) = |det R| > NULL_RTOL max|W|^3``, the n = 4 kernel's test)."""
-    n = W.shape[1]
-    scale = 0.0
-    for r in range(3):
-        for q in range(r, 3):
-            acc = 0.0
-            for i in range(n):
-                acc += W[r, i] * W[q, i]
-            G[r, q] = acc
-            G[q, r] = acc
-        for i in range(n):
-            scale = max(scale, abs(W[r, i]))
-    det = (G[0, 0] * (G[1, 1] * G[2, 2] - G[1, 2] * G[2, 1])
-           - G[0, 1] * (G[1, 0] * G[2, 2] - G[1, 2] * G[2, 0])
-           + G[0, 2] * (G[1, 0] * G[2, 1] - G[1, 1] * G[2, 0]))
+    det, scale = _gram_det(W, G)
     return det > 0.0 and math.sqrt(det) > NULL_RTOL * max(scale ** 3, 1e-300)
 
 
