@@ -11,6 +11,8 @@
 - the encoder interrupt's own cycles, its worst latency from the edge to its sample of B,
   against the budget (B changes a quarter pulse after A's rising edge: 9.6 us = 154 cycles at
   26k pulses/s), with the four encoders' edges drifting through every relative phase;
+- which control rates carry a MOVE with the encoders at a tenth of and at full speed (no late
+  tick, no MOVE underrun);
 - the UART budget at the chosen baud rate: bytes per tick of telemetry and of streamed
   references against the line's capacity, and the CPU the UART interrupts take.
 
@@ -166,6 +168,13 @@ def window_costs(elf, rate, dec, ta, tb, encoders=False, move=True, edges=EDGES,
                 state=(STATE_NAMES.get(sta, sta), STATE_NAMES.get(stb, stb)))
 
 
+def knot_m(rate: float) -> int:
+    """The core's knot interval at a rate (cs_knot_m, through the host build)."""
+    from cablescaffold.firmware_host import FirmwareCore
+
+    return int(FirmwareCore().lib.cs_knot_m(rate))
+
+
 def us(c: float) -> float:
     return c / 16.0
 
@@ -279,9 +288,23 @@ def main() -> None:
                              f"main busy {w['busy']:.0f} asleep {w['asleep']:.0f}"
                              + ("" if st == name else f" [state {st}]"))
             print(f"{rate:6.0f} Hz, encoders {'26k/s x4' if enc else 'still'}: " + "; ".join(parts))
-    print("main-loop budget at 1 kHz MOVING, 4 encoders at full speed: a knot (profile, sin, cos, "
-          "4 IK) ~13k cycles every M = 4 ticks + a TELEMETRY frame's framing ~1.5k + a config "
-          "check step ~3k every 8 ticks ~ 3.9k cycles/ms needed")
+    print("main-loop budget while MOVING: a knot (profile, sin, cos, 4 IK) ~13k cycles every "
+          "M ticks (M = 1 up to 200 Hz, knots at <= 125 Hz above: cs_knot_m) + a TELEMETRY "
+          "frame's framing ~1.5k + a config check step ~3k every 2M ticks")
+
+    print("\n== which control rates carry a MOVE (0.15 m, 0.2 rad, a_max 0.5 m/s^2) with the 4 "
+          "encoders at a tenth of and at full speed (0.4 s MOVING; late ticks, MOVE underruns, "
+          "state at the end: MOVING = still following, ARMED after an underrun stop)")
+    for rate, dec in ((200.0, 1), (250.0, 1), (400.0, 2), (500.0, 2), (1000.0, 4)):
+        for frac in (0.1, 1.0):
+            x = run_profiled(elf, rate, dec, 0.4, edges=int(EDGES * frac))
+            st, t = x["status"], x["r"].isr[17]
+            ok = x["late"] == 0 and st["move_underruns"] == 0 and not x["r"].resets
+            print(f"  {rate:5.0f} Hz (M = {knot_m(rate)}), encoders {int(EDGES * frac):5d}/s: "
+                  f"late ticks {x['late']:3d}, move_underruns {st['move_underruns']}, state "
+                  f"{STATE_NAMES.get(st['state'], st['state'])}, tick mean {t['mean_excl']:.0f} "
+                  f"({100 * t['mean_excl'] * rate / 16e6:.0f} %) -> "
+                  f"{'carries it' if ok else 'does not fit'}")
     heap = syms.get("__heap_start", (static + 0x200, 0))[0]
     min_sp = min(x["r"].min_sp for x in runs.values())
     print(f"stack: high-water 0x{min_sp:04x} -> {RAMEND - min_sp} B used at most; "

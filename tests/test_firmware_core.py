@@ -629,6 +629,16 @@ def _trapezoid_scenarios():
     return out
 
 
+@pytest.mark.parametrize("rate,m", [(50.0, 1), (200.0, 1), (250.0, 2), (400.0, 4), (500.0, 4),
+                                    (1000.0, 8), (2000.0, 16)])
+def test_knot_interval(rate, m):
+    """A knot every tick up to 200 Hz (the paper's rate); above, knots at 125 Hz or slower:
+    the main loop's ~13k-cycle knot within its share of the ATmega2560 (firmware/README.md,
+    measured by benchmarks/bench_firmware.py)."""
+    assert FirmwareCore().lib.cs_knot_m(rate) == m
+    assert rate / m <= (200.0 if m == 1 else 125.0)
+
+
 @pytest.mark.parametrize("rate", [None, 1000.0], ids=["scenario-rate", "1kHz"])
 @pytest.mark.parametrize("name", _trapezoid_scenarios())
 def test_move_equals_host_plan(name, rate):
@@ -636,8 +646,8 @@ def test_move_equals_host_plan(name, rate):
     the host's float64 plan (control.plan, counts from its first lengths) within one count
     all along; in fact within 0.05 count (float32 rounding of ~0.6 m lengths is 3e-8 m,
     0.002 count, and of profile times ~1e-6 s). At the scenarios' 200 Hz every tick is a knot
-    of the profile; at 1 kHz the knots are 4 ticks apart with the reference linear between
-    them (interpolation error below 0.002 count at the paper's v and a: cs_core.c)."""
+    of the profile; at 1 kHz the knots are 8 ticks apart with the reference linear between
+    them (interpolation error below 0.01 count at the paper's v and a: cs_core.c)."""
     sc = load_scenario(name)
     rate = sc.rate if rate is None else rate
     ref = plan(sc.rig, sc.trajectory, rate, controller="pi")
@@ -649,7 +659,7 @@ def test_move_equals_host_plan(name, rate):
     c_host = (ref.lengths[0] - ref.lengths) * cpm
     core = FirmwareCore()
     crc = core.configure(cfg)
-    assert core.core.ctl.drv.knot_m == (1 if rate <= 250 else 4 if rate == 1000 else 2)
+    assert core.core.ctl.drv.knot_m == {200.0: 1, 1000.0: 8}[rate]
     spec = sc.trajectory_spec
     zero = np.zeros(4, np.int64)
     core.tick(zero)

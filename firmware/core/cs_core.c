@@ -296,13 +296,19 @@ void cs_config_derive(const cs_config_t *cfg, cs_derived_t *d)
     d->inv_knot_m = 1.0f / (float)d->knot_m;
 }
 
-/* The MOVE's knot interval M at a control rate: the smallest power of two (at most
- * CS_KNOT_M_MAX) that keeps the knots at CS_KNOT_HZ_MAX or below: 1 up to 250 Hz (every tick
- * a knot: the reference is the profile's own), 2 at 400 and 500 Hz, 4 at 1 kHz, 8 at 2 kHz. */
+/* The MOVE's knot interval M at a control rate: 1 up to CS_KNOT_HZ_MAX = 250 Hz (every tick a
+ * knot: the reference is the profile's own); above, the smallest power of two (at most
+ * CS_KNOT_M_MAX) that keeps the knots at CS_KNOT_HZ_FAST = 125 Hz or below: 4 at 400 and
+ * 500 Hz, 8 at 1 kHz, 16 at 2 kHz. A knot costs the main loop ~13k AVR cycles; at 1 kHz a
+ * MOVING tick leaves it ~5k cycles a millisecond with the encoders still (measured: M = 4
+ * came 1 ms late), so knots every 8 ms. */
 uint8_t cs_knot_m(float rate_hz)
 {
     uint8_t m = 1u;
-    while (m < CS_KNOT_M_MAX && rate_hz > CS_KNOT_HZ_MAX * (float)m) {
+    if (!(rate_hz > CS_KNOT_HZ_MAX)) {
+        return m;
+    }
+    while (m < CS_KNOT_M_MAX && rate_hz > CS_KNOT_HZ_FAST * (float)m) {
         m = (uint8_t)(m * 2u);
     }
     return m;
@@ -534,8 +540,8 @@ uint32_t cs_config_crc(const cs_config_t *cfg)
 
 /* one step of the periodic check of the active configuration against its CRC (one message,
  * about 3000 AVR cycles: bounded main-loop time however often the main loop runs): one step
- * per tick up to 250 Hz, per 2M ticks above (at most CS_KNOT_HZ_MAX / 2 steps a second:
- * a whole pass every 40 ms at 1 kHz) */
+ * per tick while M = 1 (up to 200 Hz), per 2M ticks above (at most CS_KNOT_HZ_FAST / 2 steps
+ * a second: a whole pass of 5 messages every 80 ms at 1 kHz) */
 static void crc_check_step(cs_core_t *c)
 {
     uint8_t buf[CS_LEN_CONFIG_CABLE];
@@ -1178,15 +1184,15 @@ static void end_motion(cs_ctl_t *k)
  *     a_c <= cpm (a_max |dl/ds| + v_max^2 |d2l/ds2|) <= cpm (a_max + v_max^2 (1/l + r s'^2))
  * (|dl/ds| <= 1 + r |dtheta/ds| for attachment radius r; 1/l from the chord's turning). The
  * paper's MOVE (v 0.05 m/s, a 0.008 m/s^2, l >= 0.2 m, 50930 counts/m): a_c ~ 1000 counts/s^2,
- * so at 1 kHz (M = 4, h = 4 ms) the error is below 0.002 count; at a_max = 0.5 m/s^2 (the
- * benchmark's MOVE) 0.05 count. The trapezoid's jumps of acceleration do not break the bound
+ * so at 1 kHz (M = 8, h = 8 ms) the error is below 0.01 count; at a_max = 0.5 m/s^2 (the
+ * benchmark's MOVE) 0.2 count. The trapezoid's jumps of acceleration do not break the bound
  * (it needs only a bounded second derivative between the samples), nor does the end, where the
  * last segment is interpolated towards the goal's knot and the tick whose profile time reaches
  * t_total takes that knot (a step of at most the same bound).
  *
  * The profile times run 2M - 1 ticks ahead (ahead_k): tau = k dt while MOVING, tau + f dt
  * with the stop factor f falling by df per tick while STOPPING (so a stop's ramp starts
- * 2M - 1 ticks after the request: 1 tick at M = 1, 7 ms at 1 kHz); the tick that reaches
+ * 2M - 1 ticks after the request: 1 tick at M = 1, 15 ms at 1 kHz); the tick that reaches
  * t_total, or f = 0, is the last (end_k), and the knots after it repeat its time. A knot not
  * computed in time (main loop overloaded or stalled): an underrun, counted; the segment goes
  * on with the last step (times the stop factor), a category-1 stop starts, and the pose is no

@@ -49,8 +49,8 @@
 #error "CS_PWM_LEVELS_MAX must be 1..32767"
 #endif
 
-/* largest MOVE knot interval (ticks): 8 at 2 kHz (cs_knot_m) */
-#define CS_KNOT_M_MAX 8u
+/* largest MOVE knot interval (ticks): 16 at 2 kHz (cs_knot_m) */
+#define CS_KNOT_M_MAX 16u
 
 #if defined(__GNUC__)
 #define CS_BARRIER() __asm__ __volatile__("" ::: "memory")

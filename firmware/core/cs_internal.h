@@ -53,8 +53,11 @@ uint8_t cs_plan_profile(const cs_config_t *cfg, const float p0[3], const cs_msg_
 uint8_t cs_plan_point_ok(const cs_config_t *cfg, const cs_plan_t *plan, uint8_t j);
 void cs_plan_eval(const cs_plan_t *plan, float tau, float pose[3]);
 int16_t cs_round_half_even(float u);
-/* the MOVE's knot interval (ticks) at a control rate: knots at CS_KNOT_HZ_MAX or below */
-#define CS_KNOT_HZ_MAX 250.0f
+/* the MOVE's knot interval (ticks) at a control rate: a knot every tick up to CS_KNOT_HZ_MAX,
+ * knots at CS_KNOT_HZ_FAST or below at faster rates (the main loop's share of the CPU: see
+ * cs_knot_m) */
+#define CS_KNOT_HZ_MAX 200.0f
+#define CS_KNOT_HZ_FAST 125.0f
 uint8_t cs_knot_m(float rate_hz);
 #define CS_K_NONE 0xFFFFFFFFu /* cs_ctl_t.end_k: not known yet */
 int16_t cs_pi_step(float kp, float ki, float levels, float e, float ff, float *integ);
