@@ -43,7 +43,7 @@ VEC = {1: "INT0 (encoder 1)", 2: "INT1 (encoder 2)", 3: "INT2 (encoder 3)",
        4: "INT3 (encoder 4)", 17: "TIMER1_COMPA (control tick)", 25: "USART0_RX",
        26: "USART0_UDRE", 29: "ADC"}
 RAMEND = 0x21FF
-STATE_NAMES = {v: k for k, v in P.STATES.items()}
+STATE_NAMES = P.STATE_NAMES
 
 
 def avr_offset(member: str) -> int:

@@ -34,7 +34,7 @@ CLI = [sys.executable, "-m", "cablescaffold.cli"]
 START1 = ["0.5", "0.1", "0"]
 RTOL = 0.05
 MS = F_CPU // 1000
-NAMES = {v: k for k, v in P.STATES.items()}
+NAMES = P.STATE_NAMES
 
 
 @pytest.fixture(scope="module")

@@ -65,8 +65,6 @@ class FirmwareError(RuntimeError):
         self.code, self.field, self.cable = code, field, cable
 
 
-_ERR_NAMES = {v: k for k, v in P.ERRORS.items()}
-_STATE_NAMES = {v: k for k, v in P.STATES.items()}
 
 
 def _require():
@@ -252,7 +250,7 @@ class FirmwareCore:
             msg = P.BY_NAME["CONFIG_RIG" if cable[0] == 255 else "CONFIG_CABLE"]
             fname = msg.fields[field[0]].name if field[0] < len(msg.fields) else None
             raise FirmwareError(
-                f"configuration refused: {_ERR_NAMES.get(code, code)}"
+                f"configuration refused: {P.ERROR_NAMES.get(code, code)}"
                 + (f", field {msg.name}.{fname}" if fname else "")
                 + (f", cable {cable[0]}" if cable[0] != 255 else ""),
                 code, fname, None if cable[0] == 255 else int(cable[0]))
@@ -265,7 +263,7 @@ class FirmwareCore:
 
     @property
     def state(self) -> str:
-        return _STATE_NAMES[int(self._core.ctl.state)]
+        return P.STATE_NAMES[int(self._core.ctl.state)]
 
     @property
     def tick_count(self) -> int:

@@ -53,6 +53,10 @@ __all__ = [
     "ERRORS",
     "FAULTS",
     "STOP_CAUSES",
+    "STATE_NAMES",
+    "ERROR_NAMES",
+    "FAULT_NAMES",
+    "STOP_NAMES",
     "MESSAGES",
     "BY_NAME",
     "BY_ID",
@@ -123,6 +127,12 @@ FAULTS = {
 }
 
 STOP_CAUSES = {"NONE": 0, "STOP_CMD": 1, "HEARTBEAT": 2, "UNDERRUN": 3}
+
+#: the names of the codes above, by code
+STATE_NAMES = {v: k for k, v in STATES.items()}
+ERROR_NAMES = {v: k for k, v in ERRORS.items()}
+FAULT_NAMES = {v: k for k, v in FAULTS.items()}
+STOP_NAMES = {v: k for k, v in STOP_CAUSES.items()}
 
 STREAM_FLAG_END = 1  # STREAM_POINTS.flags: the last point of this frame ends the stream
 

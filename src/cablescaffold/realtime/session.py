@@ -43,10 +43,10 @@ WINDOW = 2
 BEAT_POLL = 0.005
 #: the interpreter's thread switch interval while a session exists, s
 SWITCH_INTERVAL = 0.0005
-STATE_NAMES = {v: k for k, v in P.STATES.items()}
-FAULT_NAMES = {v: k for k, v in P.FAULTS.items()}
-ERROR_NAMES = {v: k for k, v in P.ERRORS.items()}
-STOP_NAMES = {v: k for k, v in P.STOP_CAUSES.items()}
+STATE_NAMES = P.STATE_NAMES
+FAULT_NAMES = P.FAULT_NAMES
+ERROR_NAMES = P.ERROR_NAMES
+STOP_NAMES = P.STOP_NAMES
 _STATUS_DECODED = {"state", "fault", "fault_cable", "stop_cause", "latched", "flags", "queue",
                    "tick"}
 _REPLY_OF = {"IDENTIFY": "IDENTIFY_REPLY", "STATUS": "STATUS_REPLY"}

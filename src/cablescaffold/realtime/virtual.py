@@ -171,12 +171,6 @@ class SILBackend(Backend):
     def rx_frames(self) -> int:
         return int(self.core.core.ms.rx_frames)
 
-    @property
-    def telemetry_sent(self) -> int:
-        """TELEMETRY sequence numbers used so far (frames made or dropped), mod 256 ignored:
-        the ticks that produced one."""
-        return int(self._tlm)
-
     def counters(self) -> dict:
         return self.core.counters()
 
@@ -242,7 +236,6 @@ class SimavrBackend(Backend):
         self._fault = 0
         self._rx_frames = 0
         self.enable = 0
-        self._names = {v: k for k, v in P.STATES.items()}
         self.ppr = None  # pulses per radian, set by the rig (:meth:`attach`)
 
     def attach(self, rig) -> None:
@@ -292,7 +285,7 @@ class SimavrBackend(Backend):
         for fr in self._parser.feed(data):
             f = fr.fields
             if "state" in f and fr.name != "ERROR":
-                self._state = self._names.get(int(f["state"]), self._state)
+                self._state = P.STATE_NAMES.get(int(f["state"]), self._state)
             if fr.name in ("TELEMETRY", "STATUS_REPLY"):
                 self._fault = int(f["fault"])
             if fr.name == "STATUS_REPLY":

@@ -41,7 +41,6 @@ ADC_FULL_SCALE = 1023
 STREAM_LEAD = 8
 
 
-_ERROR_NAMES = {v: k for k, v in P.ERRORS.items()}
 
 
 class FirmwareRunError(InputError):
@@ -66,7 +65,7 @@ class _Host:
         """Read what the core sent; an ERROR frame stops the run."""
         for fr in self.parser.feed(self.core.tx()):
             if fr.name == "ERROR":
-                code = _ERROR_NAMES.get(fr.fields["code"], fr.fields["code"])
+                code = P.ERROR_NAMES.get(fr.fields["code"], fr.fields["code"])
                 raise FirmwareRunError(f"firmware: request refused at t = {t:.3f} s: {code} "
                                        f"({fr.fields})", "controller.type")
 
