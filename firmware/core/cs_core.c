@@ -296,10 +296,10 @@ void cs_config_derive(const cs_config_t *cfg, cs_derived_t *d)
     d->inv_knot_m = 1.0f / (float)d->knot_m;
 }
 
-/* The MOVE's knot interval M at a control rate: 1 up to CS_KNOT_HZ_MAX = 250 Hz (every tick a
+/* The MOVE's knot interval M at a control rate: 1 up to CS_KNOT_HZ_MAX = 200 Hz (every tick a
  * knot: the reference is the profile's own); above, the smallest power of two (at most
- * CS_KNOT_M_MAX) that keeps the knots at CS_KNOT_HZ_FAST = 125 Hz or below: 4 at 400 and
- * 500 Hz, 8 at 1 kHz, 16 at 2 kHz. A knot costs the main loop ~13k AVR cycles; at 1 kHz a
+ * CS_KNOT_M_MAX) that keeps the knots at CS_KNOT_HZ_FAST = 125 Hz or below: 2 at 250 Hz, 4 at
+ * 400 and 500 Hz, 8 at 1 kHz, 16 at 2 kHz. A knot costs the main loop ~13k AVR cycles; at 1 kHz a
  * MOVING tick leaves it ~5k cycles a millisecond with the encoders still (measured: M = 4
  * came 1 ms late), so knots every 8 ms. */
 uint8_t cs_knot_m(float rate_hz)
@@ -407,60 +407,31 @@ static void knot_eval(cs_core_t *c, const cs_plan_t *plan, float tau, float ref[
     }
 }
 
-/* The MOVE knot the tick asked for, a bounded step per call (the tick takes it M ticks
- * later): the profile's pose; cos and sin of theta and the rotated attachments when theta
- * changed (two steps); the IK and the reference one cord a step; then published. The same
- * float32 operations as knot_eval. A newer request meanwhile leaves this one's number on the
- * result (never used) and the next knot starts at the next call. Returns nonzero while a knot
- * is pending. */
-#define KN_IDLE 0u
-#define KN_COS 1u
-#define KN_SIN 2u
-#define KN_CORD 3u /* KN_CORD + i: cord i */
-
+/* The MOVE knot the tick asked for (the tick takes it M ticks later), computed in one go
+ * (~13k AVR cycles; measured: splitting it across main-loop iterations only added their
+ * overhead and made the first knot of a 200 Hz MOVE late) with knot_eval, then published. A
+ * newer request meanwhile leaves this one's number on the result (never used); a request
+ * renewed before it starts is taken at the next call. Returns nonzero when it computed a knot
+ * or saw a newer request. */
 static uint8_t produce_reference(cs_core_t *c)
 {
     cs_refbuf_t *rb = &c->rb;
-    const cs_ctl_t *k = &c->ctl;
-    uint8_t st = c->kn_step;
-    if (st == KN_IDLE) {
-        uint8_t n = rb->req;
-        float tau;
-        CS_BARRIER();
-        if (n == rb->done) {
-            return 0;
-        }
-        tau = rb->tau;
-        CS_BARRIER();
-        if (rb->req != n) {
-            return 1; /* a tick asked again meanwhile: take the newer request next call */
-        }
-        c->kn_n = n;
-        cs_plan_eval(&k->plan, tau, c->kn_pose);
-        st = (c->trig_ok && memcmp(&c->trig_theta, &c->kn_pose[2], sizeof c->kn_pose[2]) == 0)
-           ? KN_CORD : KN_COS;
-    } else if (st == KN_COS) {
-        c->kn_cos = cosf(c->kn_pose[2]);
-        st = KN_SIN;
-    } else if (st == KN_SIN) {
-        cs_ik_rotate(&k->active, c->kn_cos, sinf(c->kn_pose[2]), c->rot);
-        c->trig_theta = c->kn_pose[2];
-        c->trig_ok = 1;
-        st = KN_CORD;
-    } else {
-        uint8_t i = (uint8_t)(st - KN_CORD);
-        float l = cs_ik_one(&k->active, c->kn_pose, c->rot[i], i);
-        c->kn_ref[i] = (k->l_home[i] - l) * k->active.cable[i].cpm;
-        st++;
-        if (i + 1u == CS_FW_CABLES) {
-            memcpy(rb->ref, c->kn_ref, sizeof c->kn_ref);
-            memcpy(rb->pose, c->kn_pose, sizeof c->kn_pose);
-            CS_BARRIER();
-            rb->done = c->kn_n;
-            st = KN_IDLE;
-        }
+    uint8_t n = rb->req;
+    float tau;
+    CS_BARRIER();
+    if (n == rb->done) {
+        return 0;
     }
-    c->kn_step = st;
+    tau = rb->tau;
+    CS_BARRIER();
+    if (rb->req != n) {
+        return 1; /* a tick asked again meanwhile: take the newer request next call */
+    }
+    knot_eval(c, &c->ctl.plan, tau, c->kn_ref, c->kn_pose);
+    memcpy(rb->ref, c->kn_ref, sizeof c->kn_ref);
+    memcpy(rb->pose, c->kn_pose, sizeof c->kn_pose);
+    CS_BARRIER();
+    rb->done = n;
     return 1;
 }
 
@@ -473,13 +444,11 @@ static void prepare_move(cs_core_t *c, cs_move_req_t *mv)
     uint8_t m = k->drv.knot_m;
     uint32_t j;
     if (m > 1u) {
-        /* the knot in progress for the tick (if any) used c->rot: start it again */
-        c->kn_step = KN_IDLE;
-        knot_eval(c, &mv->plan, (float)m * k->dt, mv->ref1, mv->pose1);
+        knot_eval(c, &mv->plan, (float)m * k->drv.dt, mv->ref1, mv->pose1);
     }
     mv->end_k = CS_K_NONE;
     for (j = 0; j <= 2u * m - 2u; j++) {
-        if (cs_fkey((float)j * k->dt) >= cs_fkey(mv->plan.t_total)) {
+        if (cs_fkey((float)j * k->drv.dt) >= cs_fkey(mv->plan.t_total)) {
             mv->end_k = j;
             break;
         }
@@ -724,6 +693,17 @@ static void handle(cs_core_t *c, cs_rx_frame_t *f)
 }
 
 /* the tick executed the posted request: answer it */
+/* the main loop's copy of a configuration that became active (CRC, derived limits, rate) */
+static void main_activate(cs_core_t *c, uint32_t crc)
+{
+    c->main_crc = crc;
+    c->main_cfg = 1;
+    c->main_drv = c->staged_drv;
+    c->main_rate = c->staged_drv.rate_u16;
+    c->crc_step = 0;
+    c->trig_ok = 0; /* new attachments */
+}
+
 static void finish(cs_core_t *c)
 {
     cs_mailbox_t *mb = &c->mb;
@@ -736,12 +716,7 @@ static void finish(cs_core_t *c)
         return;
     }
     if (mb->id == CS_MSG_CONFIG_COMMIT) {
-        c->main_crc = mb->req.crc;
-        c->main_cfg = 1;
-        c->main_drv = c->staged_drv;
-        c->main_rate = c->staged_drv.rate_u16;
-        c->crc_step = 0;
-        c->trig_ok = 0; /* new attachments */
+        main_activate(c, mb->req.crc);
         send_ack(c, mb->id, mb->seq, mb->state, c->main_crc);
         return;
     }
@@ -757,13 +732,8 @@ uint8_t cs_core_poll(cs_core_t *c)
         CS_BARRIER();
         c->mb.flag = CS_MB_FREE;
     }
-    /* the tick's knot first: it has a deadline. Its steps run back to back here (one knot,
-     * ~13k AVR cycles: measured, splitting it across loop iterations only added their
-     * overhead and made the first knot of a 200 Hz MOVE late) */
+    /* the tick's knot first: it has a deadline */
     more = produce_reference(c);
-    while (c->kn_step != KN_IDLE) {
-        (void)produce_reference(c);
-    }
     if (c->prep_step != 0u) {
         prepare_step(c); /* a MOVE being prepared: one bounded step */
     } else {
@@ -900,7 +870,7 @@ static void start_stop(cs_core_t *c, uint8_t cause, uint8_t to_disarm)
     peak *= k->drv.rate_hz; /* m/s */
     k->stop_f = 1.0f;
     /* the tick's one division, once per stop */
-    k->stop_df = peak > 1e-9f ? k->active.rig.stop_decel * k->dt / peak : 1.0f;
+    k->stop_df = peak > 1e-9f ? k->active.rig.stop_decel * k->drv.dt / peak : 1.0f;
     k->state = CS_STATE_STOPPING;
 }
 
@@ -914,8 +884,6 @@ static void activate(cs_core_t *c, const cs_config_t *cfg, const cs_derived_t *d
     k->configured = 1;
     k->homed = 0; /* new geometry or counts per metre: home again */
     k->pose_valid = 0;
-    k->dt = d->dt;
-    k->hb_ticks = d->hb_ticks;
     k->hb_count = 0;
     c->tlm_div = 0;
 }
@@ -935,12 +903,7 @@ uint8_t cs_config_apply(cs_core_t *c, const cs_config_t *cfg, uint8_t *field, ui
     crc = cs_config_crc(cfg);
     cs_config_derive(cfg, &c->staged_drv);
     activate(c, cfg, &c->staged_drv, crc);
-    c->main_crc = crc;
-    c->main_cfg = 1;
-    c->main_drv = c->staged_drv;
-    c->main_rate = c->staged_drv.rate_u16;
-    c->crc_step = 0;
-    c->trig_ok = 0;
+    main_activate(c, crc);
     return CS_ERR_OK;
 }
 
@@ -1107,7 +1070,7 @@ static void execute(cs_core_t *c, const cs_inputs_t *in)
             k->end_k = mv->end_k;
             /* the look-ahead starts at tick 2M - 2 (advanced to 2M - 1 by this tick) */
             k->ahead_k = 2u * m - 2u;
-            k->tau = (float)k->ahead_k * k->dt;
+            k->tau = (float)k->ahead_k * k->drv.dt;
             k->tau_f = 1.0f;
             for (i = 0; i < 2u * CS_KNOT_M_MAX; i++) {
                 k->f_ring[i] = 1.0f;
@@ -1171,7 +1134,7 @@ static void end_motion(cs_ctl_t *k)
 }
 
 /* A MOVE's reference in MOVING and STOPPING, from knots every M = drv.knot_m ticks (M = 1 up
- * to 250 Hz: every tick a knot, the profile's own reference) with the reference linear in the
+ * to 200 Hz: every tick a knot, the profile's own reference) with the reference linear in the
  * tick index between them. Tick n = jM + 1 .. (j + 1)M belongs to segment j: its first tick
  * takes the knot at (j + 1)M, which the main loop computed (trapezoid and float32 IK) in the
  * M ticks since it was asked for, and sets the step (knot - reference) / M; the segment's
@@ -1261,13 +1224,13 @@ static void move_reference(cs_core_t *c)
                 f = 0.0f;
             }
             k->tau_f = f;
-            k->tau = k->tau + f * k->dt;
+            k->tau = k->tau + f * k->drv.dt;
             if (!(cs_fkey(f) > 0)) {
                 k->end_k = a;
             }
         } else {
             k->tau_f = 1.0f;
-            k->tau = (float)a * k->dt;
+            k->tau = (float)a * k->drv.dt;
         }
         if (cs_fkey(k->tau) >= cs_fkey(k->plan.t_total)) {
             k->end_k = a;
@@ -1414,7 +1377,7 @@ void cs_core_tick(cs_core_t *c, const cs_inputs_t *in, cs_outputs_t *out)
         k->hb_count++;
     }
     if ((k->state == CS_STATE_ARMED || k->state == CS_STATE_MOVING) && k->configured
-        && k->hb_count > k->hb_ticks) {
+        && k->hb_count > k->drv.hb_ticks) {
         c->ts.heartbeat_losses++;
         start_stop(c, CS_STOP_HEARTBEAT, 1);
     }

@@ -174,8 +174,6 @@ typedef struct { /* written by the tick only */
     uint32_t active_crc;
     cs_config_t active;
     cs_derived_t drv;        /* the active configuration in the tick's units */
-    float dt;                /* 1 / rate */
-    uint32_t hb_ticks;       /* heartbeat timeout, ticks */
     uint32_t hb_count;       /* ticks since the last frame */
     uint8_t hb_seen;         /* last value of rx_alive seen */
     /* geometry and reference */
@@ -261,16 +259,12 @@ struct cs_core {
     uint8_t trig_ok;                    /* R(trig_theta) c_i cached (MOVE reference) */
     float trig_theta;
     float rot[CS_FW_CABLES][2];
-    /* main-loop jobs done a bounded step per cs_core_poll (README "Main loop budget"):
-     * a MOVE being prepared (the plan, its path checked one point a step, the first knot),
-     * then posted; and the knot being computed for the tick (profile, cos, sin, one cord a
-     * step) */
+    /* main-loop jobs (README "Main loop budget"): a MOVE being prepared a bounded step per
+     * cs_core_poll (the plan, its path checked one point a step, the first knot), then
+     * posted; and the knot computed for the tick (produce_reference) */
     uint8_t prep_step;                  /* 0: none; 1 + j: path point j next; 10: first knot */
     uint8_t prep_seq;                   /* the MOVE's sequence number (its answer) */
-    uint8_t kn_step;                    /* 0: idle; KN_* in cs_core.c */
-    uint8_t kn_n;                       /* request number of the knot being computed */
-    float kn_cos;
-    float kn_pose[3];
+    float kn_pose[3];                   /* the knot being computed */
     float kn_ref[CS_FW_CABLES];
     cs_layer_t layer;
     cs_stats_main_t ms;

@@ -46,8 +46,6 @@ float cs_ik_one(const cs_config_t *cfg, const float pose[3], const float rot[2],
  * CS_PLAN_POINTS points (cs_plan_point_ok, j = 0..8: the ends and 7 between); the main loop
  * checks one point per cs_core_poll */
 #define CS_PLAN_POINTS 9u
-uint8_t cs_plan_move(const cs_config_t *cfg, const float p0[3], const cs_msg_move_t *m,
-                     cs_plan_t *plan, uint8_t *field);
 uint8_t cs_plan_profile(const cs_config_t *cfg, const float p0[3], const cs_msg_move_t *m,
                         cs_plan_t *plan, uint8_t *field);
 uint8_t cs_plan_point_ok(const cs_config_t *cfg, const cs_plan_t *plan, uint8_t j);

@@ -45,25 +45,6 @@ void cs_ik_rot(const cs_config_t *cfg, const float pose[3],
     }
 }
 
-/* The MOVE as trajectory/shapes.py LineTrajectory with a trapezoid (profiles.py
- * _trapezoid_phases): along the translation distance D with theta = theta0 + s dtheta / D;
- * angular limits, when given, slow the common profile (v <= omega D / |dtheta|, likewise
- * a); a rotation in place runs the profile on theta with omega_max, alpha_max (required).
- * Returns an error code; field: the MOVE field at fault. */
-uint8_t cs_plan_move(const cs_config_t *cfg, const float p0[3], const cs_msg_move_t *m,
-                     cs_plan_t *plan, uint8_t *field)
-{
-    uint8_t code = cs_plan_profile(cfg, p0, m, plan, field);
-    uint8_t j;
-    for (j = 0; code == CS_ERR_OK && j < CS_PLAN_POINTS; j++) {
-        if (!cs_plan_point_ok(cfg, plan, j)) {
-            *field = 0;
-            code = CS_ERR_RANGE;
-        }
-    }
-    return code;
-}
-
 /* the path stays within every cord's range: point j of the ends and 7 points between */
 uint8_t cs_plan_point_ok(const cs_config_t *cfg, const cs_plan_t *plan, uint8_t j)
 {
@@ -87,6 +68,11 @@ uint8_t cs_plan_point_ok(const cs_config_t *cfg, const cs_plan_t *plan, uint8_t 
     return 1;
 }
 
+/* The MOVE as trajectory/shapes.py LineTrajectory with a trapezoid (profiles.py
+ * _trapezoid_phases): along the translation distance D with theta = theta0 + s dtheta / D;
+ * angular limits, when given, slow the common profile (v <= omega D / |dtheta|, likewise
+ * a); a rotation in place runs the profile on theta with omega_max, alpha_max (required).
+ * Returns an error code; field: the MOVE field at fault. */
 uint8_t cs_plan_profile(const cs_config_t *cfg, const float p0[3], const cs_msg_move_t *m,
                         cs_plan_t *plan, uint8_t *field)
 {

@@ -60,7 +60,7 @@ typedef struct {
 typedef struct {
     uint8_t state; uint8_t fault, fault_cable, stop_cause; uint16_t latched;
     uint8_t configured, homed, pose_valid; uint8_t source;
-    uint32_t active_crc; cs_config_t active; float dt; uint32_t hb_ticks; uint32_t hb_count;
+    uint32_t active_crc; cs_config_t active; uint32_t hb_count;
     float l_home[4]; int32_t home_counts[4]; float pose[3]; float ref[4]; float ff[4];
     float integ[4]; cs_plan_t plan; uint32_t move_k; uint32_t end_k; float stop_f;
     cs_derived_t drv; int32_t cnt_lo[4], cnt_hi[4];
@@ -103,8 +103,6 @@ void cs_config_derive(const cs_config_t *cfg, cs_derived_t *d);
 uint8_t cs_config_apply(cs_core_t *c, const cs_config_t *cfg, uint8_t *field, uint8_t *cable);
 uint8_t cs_knot_m(float rate_hz);
 void cs_ik(const cs_config_t *cfg, const float pose[3], float l[4]);
-uint8_t cs_plan_move(const cs_config_t *cfg, const float p0[3], const cs_msg_move_t *m,
-                     cs_plan_t *plan, uint8_t *field);
 void cs_plan_eval(const cs_plan_t *plan, float tau, float pose[3]);
 int16_t cs_round_half_even(float u);
 int16_t cs_pi_step(float kp, float ki, float levels, float e, float ff, float *integ);
