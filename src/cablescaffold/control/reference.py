@@ -13,7 +13,7 @@ import numpy as np
 from ..errors import ScenarioError
 from ..model.kinematics import length_accelerations, lengths_and_rates
 from ..model.rig import Rig
-from ..model.statics import platform_wrench
+from ..model.statics import platform_wrench, resting_tensions
 from ..model.statics import tensions as distribute
 from ..model.winch import motor_current, motor_voltage, required_torque, winch_params
 
@@ -125,10 +125,7 @@ def plan(
     pose, vel, acc = s.pose, s.velocity, s.acceleration
     lengths, rates = lengths_and_rates(rig, pose, vel)
     n = rig.n
-    start = distribute(rig, pose[0], t_min=np.maximum(rig.t_min, pretension))
-    if not bool(start.feasible):
-        start = distribute(rig, pose[0])
-    T0 = np.nan_to_num(start.tensions)
+    T0 = resting_tensions(rig, pose[0], pretension)
     mode = np.zeros((K, n), dtype=np.int64)
     if controller == "pi":
         # no feed-forward: the zero tables are one array. The tables the compiled controller

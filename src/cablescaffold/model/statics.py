@@ -33,7 +33,7 @@ from .kernels import NULL_RTOL, TENSION_TOL
 from .kinematics import structure_matrix
 from .rig import Rig
 
-__all__ = ["TensionResult", "tensions", "wrench_closure", "METHODS", "REASONS",
+__all__ = ["TensionResult", "tensions", "resting_tensions", "wrench_closure", "METHODS", "REASONS",
            "platform_wrench", "at_lower_bound", "slack", "SLACK_RTOL"]
 
 METHODS = ("min", "mid", "closest")
@@ -454,6 +454,27 @@ def _tensions_highs(W, w, lo, hi, method, prev) -> TensionResult:
         reason=reason.reshape(batch), interval=np.full((*batch, 2), np.nan),
         null_vector=np.full((*batch, n), np.nan), margin=margin.reshape(batch), method=method,
     )
+
+
+def resting_tensions(rig: Rig, pose, pretension: float = 0.0) -> np.ndarray:
+    """Least tensions holding ``rig`` at rest at ``pose``, each at least ``pretension`` where
+    that is feasible, else the least feasible ones; 0 where there are none (the start of a
+    plan and of a plant).
+
+    Parameters
+    ----------
+    rig : Rig
+    pose : array_like, shape (3,), (m, m, rad)
+    pretension : float, N
+
+    Returns
+    -------
+    ndarray, shape (n,), N
+    """
+    res = tensions(rig, pose, t_min=np.maximum(rig.t_min, pretension))
+    if not bool(res.feasible):
+        res = tensions(rig, pose)
+    return np.nan_to_num(res.tensions)
 
 
 def wrench_closure(rig: Rig, pose) -> np.ndarray:

@@ -21,6 +21,7 @@ import numpy as np
 from ..control import CordController, plan
 from ..errors import SimulationDiverged
 from ..model.kinematics import lengths_and_rates
+from ..model.statics import resting_tensions
 from ..model.workspace import check_motion
 from ..packs import STATE
 from .loop import closed_loop
@@ -31,17 +32,6 @@ from .scenario import load_scenario
 from .sensors import sensor_params
 
 __all__ = ["simulate"]
-
-
-def _resting_tensions(rig, pose, pretension: float) -> np.ndarray:
-    """Least tensions, at least ``pretension`` where possible, holding ``rig`` at ``pose``
-    (the plant's start when it is not the rig the plan assumed)."""
-    from ..model.statics import tensions as distribute
-
-    res = distribute(rig, pose, t_min=np.maximum(rig.t_min, pretension))
-    if not bool(res.feasible):
-        res = distribute(rig, pose)
-    return np.nan_to_num(res.tensions)
 
 
 def simulate(scenario="paper-sim", force: bool = False, progress=None,
@@ -103,7 +93,8 @@ def simulate(scenario="paper-sim", force: bool = False, progress=None,
     true_rig = rig if sc.plant_rig is None else sc.plant_rig
     tensions0 = ref.initial_tensions
     if true_rig is not rig:
-        tensions0 = _resting_tensions(true_rig, ref.pose[0], sc.pretension)
+        # the plant's start when it is not the rig the plan assumed
+        tensions0 = resting_tensions(true_rig, ref.pose[0], sc.pretension)
     X0, l0z = initial_state(true_rig, ref.pose[0], tensions0)
     params = plant_params(true_rig, l0z)
     dt = 1.0 / sc.rate
