@@ -541,7 +541,9 @@ def figure_tensions(result):
 def _slack_text(result, i: int) -> str:
     s = result.metrics.get("slack", {}).get(f"cable{i + 1}")
     if not s:
-        return "tension <= 1e-06 N"
+        from ..model.statics import SLACK_RTOL
+
+        return f"tension within {SLACK_RTOL:g} of t_max of zero"
     return f"{s['events']} time{'s' if s['events'] != 1 else ''}, {s['time']:.2f} s in all"
 
 

@@ -24,6 +24,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..model.statics import SLACK_RTOL
 from ..validate import atomic_write_text
 
 __all__ = ["build_report", "write_report", "png_data_uri", "source_kind"]
@@ -71,7 +72,7 @@ _CAPTIONS = {
     "hardware": "The hardware-test layout of the paper's Figs 10 and 12: cord 1, x and y "
                 "actual and reference, their errors, and the current of motor 1.",
     "tensions": "Tension of every cord; shaded intervals: the cord is slack "
-                "(tension at zero, within 1e-7 of its rating).",
+                f"(tension at zero, within {SLACK_RTOL:g} of its rating).",
     "workspace": "The motion over the workspace map (tension margin where the platform can be "
                  "held statically; hatched where it cannot); the platform and its cords drawn "
                  "at a few instants (dashed cords: slack).",
