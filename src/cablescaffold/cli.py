@@ -719,9 +719,7 @@ def home(port: PortOpt, pose: PoseOpt = None, scenario: CfgScenarioOpt = "paper-
         if st["state"] != "DISARMED":
             raise UsageError(f"--port: the rig is {st['state']}; home needs it DISARMED "
                              "(cablescaffold disarm / clear)", "--port")
-        if s.identity["config_crc"] != crc:
-            s.configure(cfg)
-        s.set_timing(cfg["rig"]["rate_hz"], heartbeat_ms)
+        s.ensure_config(cfg, heartbeat_ms)
         report = None
         if tension_up:
             from .realtime.homing import tension_up as wind

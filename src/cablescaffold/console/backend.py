@@ -433,11 +433,11 @@ class RigConsole:
             if st["state"] != "DISARMED":
                 self._refuse(f"home: the rig is {st['state']}; home needs it DISARMED "
                              "(Disarm, or Clear fault)", "state")
-            if s.identity["config_crc"] != self.crc or self.active_crc != self.crc:
-                self.active_crc = s.configure(self.cfg)
+            if self.active_crc != self.crc or s.identity["config_crc"] != self.crc:
+                self.active_crc = s.ensure_config(self.cfg, self.heartbeat_ms, force=True)
                 self._set_cable_constants(self.cfg)
-            s.set_timing(self.cfg["rig"]["rate_hz"], self.heartbeat_ms,
-                         self.cfg["rig"]["decimation"])
+            else:
+                s.ensure_config(self.cfg, self.heartbeat_ms)
             s.home(p)
             self.home_pose = p
             self._guess = p
@@ -718,11 +718,9 @@ class RigConsole:
         # home at the start with the scenario's configuration
         if self._state() == "ARMED":
             s.disarm()
-        if s.identity["config_crc"] != job.crc or self.active_crc != job.crc:
-            self.active_crc = s.configure(cfg)
-            s.identity["config_crc"] = self.active_crc
+        self.active_crc = s.ensure_config(cfg, self.heartbeat_ms,
+                                          force=self.active_crc != job.crc)
         self._set_cable_constants(cfg)
-        s.set_timing(cfg["rig"]["rate_hz"], self.heartbeat_ms, cfg["rig"]["decimation"])
         s.home(start)
         self.home_pose = start
         self._guess = start

@@ -518,9 +518,7 @@ def run_scenario(scenario, port: str, out, mode: str = "onboard", home=None,
         if home is not None:
             if st["state"] != "DISARMED":
                 raise RunError(f"--home: the rig is {st['state']}; disarm it first", "--home")
-            if ident["config_crc"] != crc:
-                sess.configure(cfg)
-            sess.set_timing(cfg["rig"]["rate_hz"], heartbeat_ms)
+            sess.ensure_config(cfg, heartbeat_ms)
             sess.home(start)
         else:
             if ident["config_crc"] != crc:

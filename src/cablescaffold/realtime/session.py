@@ -412,10 +412,23 @@ class Session:
                                    f"host 0x{want:08X}", "--port")
         self.set_timing(config["rig"]["rate_hz"], config["rig"]["heartbeat_ms"],
                         config["rig"]["decimation"])
+        if self.identity is not None:
+            self.identity["config_crc"] = crc
         self.telemetry.reset_base()
         self._tps_probe = None
         self._probe_clock()  # the configured rate may differ from the boot rate
         self.log(f"configured: CRC 0x{crc:08X}")
+        return crc
+
+    def ensure_config(self, config: dict, heartbeat_ms: float, force: bool = False) -> int:
+        """Make ``config`` the rig's active configuration: :meth:`configure` unless the rig
+        already runs it (its CRC, as identified) and not ``force``; then the timing with
+        ``heartbeat_ms`` (the host's heartbeat period follows it) and the configuration's
+        rate and telemetry decimation. Returns the configuration's CRC-32."""
+        crc = P.config_crc(config["rig"], config["cables"])
+        if force or self.identity is None or self.identity.get("config_crc") != crc:
+            crc = self.configure(config)
+        self.set_timing(config["rig"]["rate_hz"], heartbeat_ms, config["rig"]["decimation"])
         return crc
 
     def home(self, pose) -> None:
