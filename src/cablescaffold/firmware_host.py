@@ -79,8 +79,8 @@ def config_from_params(rig, params, *, heartbeat_ms: int = 300, decimation: int 
                        stop_decel: float = 0.05, jump_limit: int = 2000,
                        v_limit: float = 0.5, a_limit: float = 1.0, omega_limit: float = 2.0,
                        alpha_limit: float = 10.0, l_range: tuple[float, float] = (0.01, 1.5),
-                       ferr_limit: float = 5000.0, r_sense: float = 0.5,
-                       adc_vref: float = 5.0) -> dict:
+                       ferr_limit: float = 5000.0, r_sense: float = P.R_SENSE,
+                       adc_vref: float = P.ADC_VREF) -> dict:
     """The firmware configuration of a rig and its controller constants.
 
     Parameters

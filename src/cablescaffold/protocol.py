@@ -57,6 +57,12 @@ __all__ = [
     "ERROR_NAMES",
     "FAULT_NAMES",
     "STOP_NAMES",
+    "STREAM_FLAG_END",
+    "R_SENSE",
+    "ADC_VREF",
+    "ADC_FULL_SCALE",
+    "cable_constants",
+    "adc_counts",
     "MESSAGES",
     "BY_NAME",
     "BY_ID",
@@ -135,6 +141,40 @@ FAULT_NAMES = {v: k for k, v in FAULTS.items()}
 STOP_NAMES = {v: k for k, v in STOP_CAUSES.items()}
 
 STREAM_FLAG_END = 1  # STREAM_POINTS.flags: the last point of this frame ends the stream
+
+#: the current sense the configuration assumes unless told (firmware_host.config_from_params):
+#: sense resistor, ohm; ADC reference, V; the firmware's 10-bit ADC's largest reading
+R_SENSE = 0.5
+ADC_VREF = 5.0
+ADC_FULL_SCALE = 1023
+
+
+def cable_constants(config: dict) -> dict[str, np.ndarray]:
+    """A configuration's per-cable constants in cable order, each shape (n,): ``cpm``
+    (counts per metre), ``levels`` (PWM levels of full duty, float), ``vmax`` (V at full
+    duty) and ``amps`` (A per ADC count: adc_vref / 1023 / r_sense), to put telemetry in SI."""
+    cab = sorted(config["cables"], key=lambda c: int(c["index"]))
+    return {"cpm": np.array([c["cpm"] for c in cab], float),
+            "levels": np.array([c["levels"] for c in cab], float),
+            "vmax": np.array([c["vmax"] for c in cab], float),
+            "amps": np.array([c["adc_vref"] / 1023.0 / c["r_sense"] for c in cab])}
+
+
+def adc_counts(currents, r_sense=R_SENSE, vref=ADC_VREF) -> np.ndarray:
+    """The 10-bit readings of the sense resistors for motor currents.
+
+    Parameters
+    ----------
+    currents : array_like, shape (n,), A (the sign is lost: the resistor sees the bridge's
+        current either way)
+    r_sense, vref : float or array_like, shape (n,), ohm and V
+
+    Returns
+    -------
+    ndarray of int64, shape (n,), 0..ADC_FULL_SCALE
+    """
+    v = np.abs(currents) * r_sense / vref * ADC_FULL_SCALE
+    return np.clip(np.rint(v), 0, ADC_FULL_SCALE).astype(np.int64)
 
 # ---- the table ----------------------------------------------------------------------------
 

@@ -259,10 +259,8 @@ class RigConsole:
     # ---- helpers ---------------------------------------------------------------------------
 
     def _set_cable_constants(self, cfg) -> None:
-        cab = sorted(cfg["cables"], key=lambda c: int(c["index"]))
-        self.cpm = np.array([c["cpm"] for c in cab], float)
-        self.levels = np.array([c["levels"] for c in cab], float)
-        self.amps = np.array([c["adc_vref"] / 1023.0 / c["r_sense"] for c in cab])
+        cc = P.cable_constants(cfg)
+        self.cpm, self.levels, self.amps = cc["cpm"], cc["levels"], cc["amps"]
         self.rate = float(cfg["rig"]["rate_hz"])
 
     def event(self, text: str, level: str = "info") -> None:

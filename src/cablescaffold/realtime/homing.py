@@ -34,9 +34,8 @@ def tension_up(s: Session, cfg: dict, crc: int, pose, speed: float = 0.002,
     ``{"cords": [{"cord", "travel" (m), "current" (A), "result"}]}``."""
     say = echo or (lambda t: None)
     rate = float(cfg["rig"]["rate_hz"])
-    cab = sorted(cfg["cables"], key=lambda c: int(c["index"]))
-    cpm = np.array([c["cpm"] for c in cab])
-    amps = np.array([c["adc_vref"] / 1023.0 / c["r_sense"] for c in cab])
+    cc = P.cable_constants(cfg)
+    cpm, amps = cc["cpm"], cc["amps"]
     s.home(pose)
     s.arm(crc)
     report = []

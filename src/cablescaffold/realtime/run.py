@@ -257,11 +257,8 @@ def measured_result(sc, ref, cfg, k, counts, refc, pwm, adc, home_pose, status="
     n = rig.n
     T = k.size
     rate = float(cfg["rig"]["rate_hz"])
-    cab = sorted(cfg["cables"], key=lambda c: int(c["index"]))
-    cpm = np.array([c["cpm"] for c in cab])
-    levels = np.array([c["levels"] for c in cab], float)
-    vmax = np.array([c["vmax"] for c in cab])
-    amps_per = np.array([c["adc_vref"] / 1023.0 / c["r_sense"] for c in cab])
+    cc = P.cable_constants(cfg)
+    cpm, levels, vmax, amps_per = cc["cpm"], cc["levels"], cc["vmax"], cc["amps"]
     from ..model.kinematics import cable_lengths
 
     l_home = cable_lengths(rig, np.asarray(home_pose, float))
@@ -547,7 +544,7 @@ def run_scenario(scenario, port: str, out, mode: str = "onboard", home=None,
             raise RunError(f"the rig is {STATE_NAMES[first_tlm['state']]}, not ready to move",
                            "--port")
         say(f"armed; {mode} motion of '{sc.name}' ({sc.duration:.2f} s)")
-        cpm = np.array([c["cpm"] for c in sorted(cfg["cables"], key=lambda c: c["index"])])
+        cpm = P.cable_constants(cfg)["cpm"]
         # wake every few milliseconds of wall time (not every tick)
         every = max(1, int(PACE * sess.ticks_per_second()))
         follow_motion(sess, sc, ref, cpm, mode, sess.telemetry.frames, K, motion, progress,

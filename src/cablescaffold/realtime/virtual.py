@@ -68,10 +68,8 @@ UART_BYTES_PER_S = 100_000.0
 TX_RING = 256
 #: bytes handed to the firmware's parser between two polls (its main loop)
 RX_CHUNK = 32
-#: hardware of the current sense (the firmware's configuration defaults say the same)
-R_SENSE = 0.5
-ADC_VREF = 5.0
-ADC_FULL_SCALE = 1023
+#: hardware of the current sense: the configuration's defaults
+R_SENSE, ADC_VREF, ADC_FULL_SCALE = P.R_SENSE, P.ADC_VREF, P.ADC_FULL_SCALE
 #: longest wall time between two flushes of plant.csv, s
 LOG_FLUSH = 0.5
 #: lock-stepped firmware: bytes from its UART kept for a host that does not read, at most
@@ -551,8 +549,7 @@ class VirtualRig:
         return c
 
     def adc(self) -> np.ndarray:
-        v = np.abs(self.plant.X[self._cs]) * R_SENSE / ADC_VREF * ADC_FULL_SCALE
-        return np.clip(np.rint(v), 0, ADC_FULL_SCALE).astype(np.int64)
+        return P.adc_counts(self.plant.X[self._cs])
 
     def encoder_errors(self) -> np.ndarray:
         e = np.zeros(self.rig.n, dtype=np.int64)

@@ -35,7 +35,7 @@ __all__ = ["run_firmware", "FirmwareRunError", "HEARTBEAT_PERIOD", "ADC_FULL_SCA
 # session sends it.
 HEARTBEAT_PERIOD = 0.1
 # Largest reading of the 10-bit ADC.
-ADC_FULL_SCALE = 1023
+ADC_FULL_SCALE = P.ADC_FULL_SCALE
 # Ticks the streamed reference starts after the core is armed: the queue fills by
 # STREAM_K points per tick (one request per tick), so 8 ticks queue 24 points ahead.
 STREAM_LEAD = 8
@@ -83,12 +83,6 @@ def _stream_more(host: _Host, c_ref: np.ndarray, first: int, sent: int) -> int:
               flags=1 if sent + m == total else 0, ref=pts.ravel(),
               ff=np.zeros(P.STREAM_K * n), mode=[0] * P.STREAM_K)
     return sent + m
-
-
-def _adc(currents, r_sense: np.ndarray, vref: np.ndarray) -> np.ndarray:
-    """10-bit readings of the sense resistors for motor currents (n,), A."""
-    v = np.abs(currents) * r_sense / vref * ADC_FULL_SCALE
-    return np.clip(np.rint(v), 0, ADC_FULL_SCALE).astype(np.int64)
 
 
 def run_firmware(sc, ref, ctrl, X, l0z, K: int, sub: int, h: float, noise: np.ndarray,
@@ -189,7 +183,7 @@ def run_firmware(sc, ref, ctrl, X, l0z, K: int, sub: int, h: float, noise: np.nd
             sent = _stream_more(host, c_ref, first, sent)
         if k % beat == 0 and sent == before:  # any frame is a heartbeat; one per tick
             host.send("HEARTBEAT")
-        adc = _adc(S.current + noise[min(k, noise.shape[0] - 1)], r_sense, vref)
+        adc = P.adc_counts(S.current + noise[min(k, noise.shape[0] - 1)], r_sense, vref)
         pwm, enable = core.tick(np.rint(counts).astype(np.int64), adc)
         core.poll()
         host.drain(k * dt)
