@@ -6,6 +6,7 @@ its references, and as a host would stream them).
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -17,8 +18,8 @@ from ..model.statics import platform_wrench, resting_tensions
 from ..model.statics import tensions as distribute
 from ..model.winch import motor_current, motor_voltage, required_torque, winch_params
 
-__all__ = ["Reference", "plan", "CONTROLLERS", "MODE_POSITION", "MODE_TENSION",
-           "DEFAULT_TENSION_SET", "FF_SPEED_BAND"]
+__all__ = ["Reference", "plan", "control_samples", "COUNT_RTOL", "CONTROLLERS",
+           "MODE_POSITION", "MODE_TENSION", "DEFAULT_TENSION_SET", "FF_SPEED_BAND"]
 
 CONTROLLERS = ("pi", "pi+ff", "pi+ff+tension")
 MODE_POSITION = 0
@@ -81,6 +82,18 @@ class Reference:
     extra: dict = field(default_factory=dict)
 
 
+# Relative slack of the sample and sub-step counts: a duration or period that is a whole
+# number of periods or steps up to rounding counts as whole (control_samples,
+# sim.integrator.substeps).
+COUNT_RTOL = 1e-9
+
+
+def control_samples(duration: float, rate: float) -> int:
+    """Control samples of a run: the times 0, 1/rate, ... up to ``duration`` (s) at ``rate``
+    (Hz), a time within COUNT_RTOL of a period of the end included."""
+    return math.floor(duration * rate + COUNT_RTOL) + 1
+
+
 def plan(
     rig: Rig,
     trajectory,
@@ -119,7 +132,7 @@ def plan(
         )
     dt = 1.0 / rate
     total = trajectory.duration if duration is None else float(duration)
-    K = int(np.floor(total * rate + 1e-9)) + 1
+    K = control_samples(total, rate)
     t = np.arange(K) * dt
     s = trajectory.evaluate(t)
     pose, vel, acc = s.pose, s.velocity, s.acceleration

@@ -12,10 +12,18 @@ import math
 import numpy as np
 from numba import njit
 
+from ..control.reference import COUNT_RTOL
 from ..model.rig import Rig
 from .plant import derivative, plant_params, state_size
 
-__all__ = ["rk4_step", "rk4_finish", "rk4_stages", "rk4_advance", "Plant"]
+__all__ = ["rk4_step", "rk4_finish", "rk4_stages", "rk4_advance", "Plant", "substeps"]
+
+
+def substeps(period: float, step: float) -> int:
+    """Runge-Kutta steps per ``period`` (s) with steps at most ``step`` (s): never a longer
+    step than asked for (rounding to nearest could give up to 1.5x), a ratio within
+    COUNT_RTOL of a whole number taken as whole."""
+    return max(1, math.ceil(period / step * (1.0 - COUNT_RTOL)))
 
 
 @njit(cache=True, error_model="numpy")
@@ -116,8 +124,7 @@ class Plant:
 
     def step(self, V, duration: float) -> None:
         """Advance by ``duration`` (s) holding voltages ``V`` (n,), V."""
-        # never a longer step than self.h (rounding to nearest could give up to 1.5x)
-        steps = max(1, math.ceil(duration / self.h * (1.0 - 1e-9)))
+        steps = substeps(duration, self.h)
         h = duration / steps
         Vv = np.ascontiguousarray(V, dtype=float)
         rk4_advance(self.X, Vv, h, steps, self.params, *self._work, self.tensions)

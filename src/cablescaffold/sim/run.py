@@ -13,7 +13,6 @@ the controller, and holds the PWM duties (zero-order hold) while the plant takes
 
 from __future__ import annotations
 
-import math
 import time
 
 import numpy as np
@@ -24,6 +23,7 @@ from ..model.kinematics import lengths_and_rates
 from ..model.statics import resting_tensions
 from ..model.workspace import check_motion
 from ..packs import STATE
+from .integrator import substeps
 from .loop import closed_loop
 from .metrics import compute_metrics
 from .plant import initial_state, plant_params, state_size
@@ -98,8 +98,7 @@ def simulate(scenario="paper-sim", force: bool = False, progress=None,
     X0, l0z = initial_state(true_rig, ref.pose[0], tensions0)
     params = plant_params(true_rig, l0z)
     dt = 1.0 / sc.rate
-    # never a longer step than asked for (rounding to nearest could give up to 1.5x)
-    sub = max(1, math.ceil(dt / sc.step * (1.0 - 1e-9)))
+    sub = substeps(dt, sc.step)
     h = dt / sub
     K = ref.t.size - 1
     if sc.current_noise > 0:

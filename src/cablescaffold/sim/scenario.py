@@ -59,25 +59,26 @@ import numpy as np
 from .. import validate as V
 from ..control import CONTROLLERS, DEFAULT_TENSION_SET, GAIN_UNITS
 from ..control.gains import convert_gains
+from ..control.reference import COUNT_RTOL, control_samples
 from ..errors import ScenarioError, TrajectoryError
 from ..model.rig import MAX_NAME, Rig, load_rig
 from ..packs import STATE
+from ..trajectory import MAX_SAMPLES
+from .integrator import substeps
 
 __all__ = ["Scenario", "load_scenario", "scenario_names", "scenario_from_dict", "check_run",
            "PARAMS", "Param", "MAX_PLANT_STEPS", "MAX_CONTROL_SAMPLES", "MAX_RUN_BYTES"]
 
 # ---- resource budgets, checked before anything is planned, allocated or simulated ----------
-# Control samples of a run (duration * rate + 1): the trajectory sampler's own ceiling
-# (cablescaffold.trajectory.MAX_SAMPLES); the paper's runs have 12 000 and 4 000.
-MAX_CONTROL_SAMPLES = 10_000_000
+# Control samples of a run (duration * rate + 1): the trajectory sampler's own ceiling; the
+# paper's runs have 12 000 and 4 000.
+MAX_CONTROL_SAMPLES = MAX_SAMPLES
 # Runge-Kutta plant steps of a run (duration / step): about 0.5 us each for the paper rig, so
 # 2e7 steps are ~10 s of computation. The paper's runs take 12 000 and 20 000.
 MAX_PLANT_STEPS = 20_000_000
 # Memory of the logs, the plan's tables and the result arrays, bytes (see _run_bytes): 2 GiB,
 # a quarter of a small machine's memory. The paper-sim run needs 8 MB.
 MAX_RUN_BYTES = 2 * 1024**3
-# Relative slack of the sample and sub-step counts, as in cablescaffold.sim.run / plan.
-COUNT_RTOL = 1e-9
 
 # Longest scenario or rig file path given as the ``rig`` value, characters.
 MAX_PATH_CHARS = 4096
@@ -486,14 +487,12 @@ def check_run(sc: Scenario) -> None:
             f"plant.step: {step:g} s is longer than the control period {period:g} s",
             "plant.step",
         )
-    samples = math.floor(duration * rate + COUNT_RTOL) + 1 if math.isfinite(duration * rate) \
-        else math.inf
+    samples = control_samples(duration, rate) if math.isfinite(duration * rate) else math.inf
     V.budget("duration", samples, MAX_CONTROL_SAMPLES,
              f"control samples (duration {duration:g} s * controller.rate {rate:g} Hz)",
              error=ScenarioError)
-    ratio = period / step
-    sub = math.ceil(ratio * (1.0 - COUNT_RTOL)) if math.isfinite(ratio) else math.inf
-    V.budget("plant.step", max(1, sub) * (samples - 1), MAX_PLANT_STEPS,
+    sub = substeps(period, step) if math.isfinite(period / step) else math.inf
+    V.budget("plant.step", sub * (samples - 1), MAX_PLANT_STEPS,
              f"plant steps (duration {duration:g} s / plant.step {step:g} s)",
              error=ScenarioError)
     V.budget("duration", _run_bytes(sc.rig.n, samples, sc.current_noise > 0), MAX_RUN_BYTES,
