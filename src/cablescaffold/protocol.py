@@ -62,6 +62,7 @@ __all__ = [
     "ADC_VREF",
     "ADC_FULL_SCALE",
     "cable_constants",
+    "stream_fields",
     "adc_counts",
     "MESSAGES",
     "BY_NAME",
@@ -158,6 +159,21 @@ def cable_constants(config: dict) -> dict[str, np.ndarray]:
             "levels": np.array([c["levels"] for c in cab], float),
             "vmax": np.array([c["vmax"] for c in cab], float),
             "amps": np.array([c["adc_vref"] / 1023.0 / c["r_sense"] for c in cab])}
+
+
+def stream_fields(c_ref, first: int, i: int) -> dict:
+    """The fields of the STREAM_POINTS frame that carries set points ``i`` .. ``i + STREAM_K
+    - 1`` of ``c_ref`` (shape (K, n), counts from home; row j for tick ``first + j``): fewer
+    at the end, with STREAM_FLAG_END on the frame that holds the last row; no feed-forward,
+    every cord position-held."""
+    c_ref = np.asarray(c_ref)
+    total, n = c_ref.shape
+    m = min(STREAM_K, total - i)
+    pts = np.zeros((STREAM_K, n))
+    pts[:m] = c_ref[i:i + m]
+    return dict(start_tick=first + i, count=m,
+                flags=STREAM_FLAG_END if i + m == total else 0, ref=pts.ravel(),
+                ff=np.zeros(STREAM_K * n), mode=[0] * STREAM_K)
 
 
 def adc_counts(currents, r_sense=R_SENSE, vref=ADC_VREF) -> np.ndarray:

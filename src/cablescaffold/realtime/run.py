@@ -40,6 +40,7 @@ from ..errors import InputError
 from .session import (
     FAULT_NAMES,
     STATE_NAMES,
+    WINDOW,
     Disconnected,
     Refused,
     Session,
@@ -128,13 +129,7 @@ class Streamer:
         return self.acked >= self.total
 
     def _frame(self, i: int) -> dict:
-        m = min(P.STREAM_K, self.total - i)
-        n = self.c_ref.shape[1]
-        pts = np.zeros((P.STREAM_K, n))
-        pts[:m] = self.c_ref[i:i + m]
-        return dict(start_tick=self.first + i, count=m,
-                    flags=P.STREAM_FLAG_END if i + m == self.total else 0, ref=pts.ravel(),
-                    ff=np.zeros(P.STREAM_K * n), mode=[0] * P.STREAM_K)
+        return P.stream_fields(self.c_ref, self.first, i)
 
     def _consumed(self, latest) -> int:
         return 0 if latest is None else max(0, int(latest["tick"]) + 1 - self.first)
@@ -198,7 +193,7 @@ class Streamer:
             self._reply_tick = -1
         # more set points
         consumed = self._consumed(latest)
-        while (self.next < self.total and len(self.inflight) < 2
+        while (self.next < self.total and len(self.inflight) < WINDOW
                and self.next - consumed <= P.QUEUE_POINTS - P.STREAM_K):
             p = s.send("STREAM_POINTS", block=False, **self._frame(self.next))
             if p is None:

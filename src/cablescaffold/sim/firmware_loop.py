@@ -73,16 +73,11 @@ class _Host:
 def _stream_more(host: _Host, c_ref: np.ndarray, first: int, sent: int) -> int:
     """Send the next STREAM_K set points (one STREAM_POINTS frame) of ``c_ref`` (rows from
     tick ``first``); returns the number of rows sent so far."""
-    total, n = c_ref.shape
-    if sent >= total:
+    if sent >= c_ref.shape[0]:
         return sent
-    m = min(P.STREAM_K, total - sent)
-    pts = np.zeros((P.STREAM_K, n))
-    pts[:m] = c_ref[sent:sent + m]
-    host.send("STREAM_POINTS", start_tick=first + sent, count=m,
-              flags=1 if sent + m == total else 0, ref=pts.ravel(),
-              ff=np.zeros(P.STREAM_K * n), mode=[0] * P.STREAM_K)
-    return sent + m
+    fields = P.stream_fields(c_ref, first, sent)
+    host.send("STREAM_POINTS", **fields)
+    return sent + fields["count"]
 
 
 def run_firmware(sc, ref, ctrl, X, l0z, K: int, sub: int, h: float, noise: np.ndarray,
