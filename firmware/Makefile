@@ -105,13 +105,13 @@ stall:
 HOSTCC ?= cc
 SIM := build/cs_sim
 sim: $(SIM)
-$(SIM): sim/cs_sim.c sim/simavr_fixes.h Makefile
+$(SIM): sim/cs_sim.c sim/simavr_fixes.h sim/mega2560_map.h Makefile
 	@mkdir -p build
 	@test -f $(SIMAVR_INC)/sim_avr.h || { echo "simavr headers not found: apt-get install simavr libsimavr-dev libelf-dev" >&2; exit 1; }
 	$(HOSTCC) -O2 -std=gnu99 -Wall -Wextra -Werror -I$(SIMAVR_INC) sim/cs_sim.c -o $@ -lsimavr -lelf
 FIL := build/cs_fil
 fil: $(FIL)
-$(FIL): sim/cs_fil.c sim/simavr_fixes.h Makefile
+$(FIL): sim/cs_fil.c sim/simavr_fixes.h sim/mega2560_map.h Makefile
 	@mkdir -p build
 	@test -f $(SIMAVR_INC)/sim_avr.h || { echo "simavr headers not found: apt-get install simavr libsimavr-dev libelf-dev" >&2; exit 1; }
 	$(HOSTCC) -O2 -std=gnu99 -Wall -Wextra -Werror -I$(SIMAVR_INC) sim/cs_fil.c -o $@ -lsimavr -lelf -lm

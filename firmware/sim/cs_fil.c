@@ -79,39 +79,15 @@
 #include <sim_io.h>
 #include <sim_irq.h>
 
+#include "mega2560_map.h"
 #include "simavr_fixes.h"
 
 #define NENC 4
-#define NPWM 8
+#define NPWM SIM_NPWM
 #define GLITCH_CYCLES 4
 #define MAGIC_HELLO 0x31465343u
 #define MAGIC_REPLY 0x52465343u
 #define REQ_SIZE 88
-
-/* ATmega2560 data-space addresses */
-enum {
-    R_PORTB = 0x25, R_DDRB = 0x24, R_EIFR = 0x3C, R_MCUSR = 0x54,
-    R_TCCR4A = 0xA0, R_OCR4AL = 0xA8, R_OCR4BL = 0xAA, R_OCR4CL = 0xAC,
-    R_TCCR2A = 0xB0, R_OCR2A = 0xB3, R_OCR2B = 0xB4,
-    R_UCSR0A = 0xC0, R_UCSR0B = 0xC1, R_UBRR0L = 0xC4, R_UBRR0H = 0xC5,
-    R_DDRH = 0x101, R_PORTH = 0x102, R_DDRL = 0x10A, R_PORTL = 0x10B,
-    R_TCCR5A = 0x120, R_OCR5AL = 0x128, R_OCR5BL = 0x12A, R_OCR5CL = 0x12C
-};
-
-/* PWM channel k: motor k/2, IN1 (even k) or IN2 (odd k), as firmware/avr/pins.h */
-static const struct {
-    uint16_t tccra, ocr, ddr, port;
-    uint8_t com_bit, pin;
-} CH[NPWM] = {
-    {R_TCCR4A, R_OCR4AL, R_DDRH, R_PORTH, 6, 3}, /* OC4A PH3, pin 6 */
-    {R_TCCR4A, R_OCR4BL, R_DDRH, R_PORTH, 4, 4}, /* OC4B PH4, pin 7 */
-    {R_TCCR4A, R_OCR4CL, R_DDRH, R_PORTH, 2, 5}, /* OC4C PH5, pin 8 */
-    {R_TCCR2A, R_OCR2B, R_DDRH, R_PORTH, 4, 6},  /* OC2B PH6, pin 9 */
-    {R_TCCR2A, R_OCR2A, R_DDRB, R_PORTB, 6, 4},  /* OC2A PB4, pin 10 */
-    {R_TCCR5A, R_OCR5CL, R_DDRL, R_PORTL, 2, 5}, /* OC5C PL5, pin 44 */
-    {R_TCCR5A, R_OCR5BL, R_DDRL, R_PORTL, 4, 4}, /* OC5B PL4, pin 45 */
-    {R_TCCR5A, R_OCR5AL, R_DDRL, R_PORTL, 6, 3}, /* OC5A PL3, pin 46 */
-};
 
 typedef struct {
     /* the path of this window: phase p0 at win_start to p1 at win_end */
@@ -175,10 +151,10 @@ static void grow(void **buf, size_t *cap, size_t need, size_t elem)
 /* ---- PWM ---- */
 static uint16_t channel_duty(int k)
 {
-    unsigned com = (avr->data[CH[k].tccra] >> CH[k].com_bit) & 3u;
-    unsigned ocr = avr->data[CH[k].ocr]; /* 8-bit modes: the low byte (TOP = 0xFF) */
-    int out = (avr->data[CH[k].ddr] >> CH[k].pin) & 1;
-    int level = (avr->data[CH[k].port] >> CH[k].pin) & 1;
+    unsigned com = (avr->data[SIM_PWM[k].tccra] >> SIM_PWM[k].com_shift) & 3u;
+    unsigned ocr = avr->data[SIM_PWM[k].ocr]; /* 8-bit modes: the low byte (TOP = 0xFF) */
+    int out = (avr->data[SIM_PWM[k].ddr] >> SIM_PWM[k].bit) & 1;
+    int level = (avr->data[SIM_PWM[k].port] >> SIM_PWM[k].bit) & 1;
     if (!out)
         return 0;
     if (com == 2)
@@ -302,9 +278,7 @@ static void enc_step(int k)
 /* ---- UART in ---- */
 static uint64_t uart_byte_cycles(void)
 {
-    unsigned ubrr = avr->data[R_UBRR0L] | ((unsigned)avr->data[R_UBRR0H] << 8);
-    unsigned bit = (ubrr + 1u) * ((avr->data[R_UCSR0A] & 0x02) ? 8u : 16u);
-    return (uint64_t)bit * rx_bits;
+    return (uint64_t)sim_uart0_bit_cycles(avr->data) * rx_bits;
 }
 
 /* ---- the harness's one cycle timer: every event due, then the next one ---- */
@@ -338,7 +312,7 @@ static avr_cycle_count_t harness_timer(avr_t *a, avr_cycle_count_t when, void *p
             next = e->glitch_end;
     }
     if (rxq_head < rxq_len && line_free_at <= when) {
-        if (avr->data[R_UCSR0B] & 0x10) /* RXEN0 */
+        if (avr->data[A_UCSR0B] & 0x10) /* RXEN0 */
             avr_raise_irq(irq_rx, rxq[rxq_head]);
         rxq_head++;
         line_free_at = when + uart_byte_cycles();
@@ -546,7 +520,7 @@ static void step(const uint8_t *req, const uint8_t *rx, uint32_t nrx)
         if (reset_flag) {
             reset_flag = 0;
             resets++;
-            mcusr_last = avr->data[R_MCUSR];
+            mcusr_last = avr->data[A_MCUSR];
             fix_after_reset();
         }
         if (st == cpu_Done || st == cpu_Crashed) {
@@ -597,7 +571,7 @@ int main(int argc, char **argv)
     if (access(elf, R_OK) != 0)
         fail("cannot read the firmware", elf);
     avr = simfix_load(elf, fail);
-    avr_register_io_write(avr, R_EIFR, on_eifr_write, NULL);
+    avr_register_io_write(avr, A_EIFR, on_eifr_write, NULL);
     sim_reset = avr->reset;
     avr->reset = on_reset;
 

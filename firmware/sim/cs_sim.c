@@ -59,6 +59,7 @@
 #include <sim_io.h>
 #include <sim_irq.h>
 
+#include "mega2560_map.h"
 #include "simavr_fixes.h"
 
 #define NENC 4
@@ -66,47 +67,6 @@
 #define NVEC 57
 #define MAX_ACTIONS 100000
 #define MAX_DEPTH 16
-
-/* data-space addresses (ATmega2560) */
-#define A_PORTB 0x25
-#define A_DDRB 0x24
-#define A_MCUSR 0x54
-#define A_EIFR 0x3C
-#define A_TCCR4A 0xA0
-#define A_OCR4A 0xA8
-#define A_OCR4B 0xAA
-#define A_OCR4C 0xAC
-#define A_TCCR2A 0xB0
-#define A_OCR2A 0xB3
-#define A_OCR2B 0xB4
-#define A_UCSR0A 0xC0
-#define A_UCSR0B 0xC1
-#define A_UBRR0L 0xC4
-#define A_UBRR0H 0xC5
-#define A_DDRH 0x101
-#define A_PORTH 0x102
-#define A_DDRL 0x10A
-#define A_PORTL 0x10B
-#define A_TCCR5A 0x120
-#define A_OCR5A 0x128
-#define A_OCR5B 0x12A
-#define A_OCR5C 0x12C
-
-/* the PWM channels of firmware/avr/pins.h */
-typedef struct {
-    uint16_t tccra, ocr, ddr, port;
-    uint8_t com_shift, bit, wide;
-} pwm_ch_t;
-static const pwm_ch_t PWM[8] = {
-    {A_TCCR4A, A_OCR4A, A_DDRH, A_PORTH, 6, 3, 1}, /* 0: OC4A PH3 pin 6 */
-    {A_TCCR4A, A_OCR4B, A_DDRH, A_PORTH, 4, 4, 1}, /* 1: OC4B PH4 pin 7 */
-    {A_TCCR4A, A_OCR4C, A_DDRH, A_PORTH, 2, 5, 1}, /* 2: OC4C PH5 pin 8 */
-    {A_TCCR2A, A_OCR2B, A_DDRH, A_PORTH, 4, 6, 0}, /* 3: OC2B PH6 pin 9 */
-    {A_TCCR2A, A_OCR2A, A_DDRB, A_PORTB, 6, 4, 0}, /* 4: OC2A PB4 pin 10 */
-    {A_TCCR5A, A_OCR5C, A_DDRL, A_PORTL, 2, 5, 1}, /* 5: OC5C PL5 pin 44 */
-    {A_TCCR5A, A_OCR5B, A_DDRL, A_PORTL, 4, 4, 1}, /* 6: OC5B PL4 pin 45 */
-    {A_TCCR5A, A_OCR5A, A_DDRL, A_PORTL, 6, 3, 1}, /* 7: OC5A PL3 pin 46 */
-};
 
 typedef enum { A_SEND, A_ENC, A_ENCPIN, A_ADC, A_PWM, A_PEEK, A_END } kind_t;
 typedef struct {
@@ -311,7 +271,7 @@ static void pwm_state(char out[8][8])
 {
     int k;
     for (k = 0; k < 8; ++k) {
-        const pwm_ch_t *c = &PWM[k];
+        const sim_pwm_ch_t *c = &SIM_PWM[k];
         uint8_t com = (avr->data[c->tccra] >> c->com_shift) & 3;
         int ddr = (avr->data[c->ddr] >> c->bit) & 1;
         int port = (avr->data[c->port] >> c->bit) & 1;
@@ -404,9 +364,7 @@ static uint64_t enc_next_time(const enc_t *e)
 
 static void uart_cycles(uint64_t *per_byte)
 {
-    unsigned ubrr = avr->data[A_UBRR0L] | ((unsigned)avr->data[A_UBRR0H] << 8);
-    unsigned per_bit = (ubrr + 1) * 8 * ((avr->data[A_UCSR0A] & 2) ? 1 : 2);
-    *per_byte = (uint64_t)per_bit * 11;
+    *per_byte = (uint64_t)sim_uart0_bit_cycles(avr->data) * 11;
 }
 
 static void do_action(const action_t *a, uint64_t when)

@@ -58,7 +58,10 @@ def harness_path(build: bool = True) -> Path:
         return p
     exe = FIRMWARE_DIR / "build" / "cs_fil"
     src = FIRMWARE_DIR / "sim" / "cs_fil.c"
-    stale = exe.is_file() and src.is_file() and src.stat().st_mtime > exe.stat().st_mtime
+    # its source and the headers it includes (simavr_fixes.h, mega2560_map.h)
+    sources = [src, *src.parent.glob("*.h")]
+    stale = exe.is_file() and src.is_file() and \
+        max(f.stat().st_mtime for f in sources) > exe.stat().st_mtime
     if exe.is_file() and not stale:
         return exe
     if not build or not src.is_file():
