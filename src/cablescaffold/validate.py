@@ -37,6 +37,7 @@ import numpy as np
 from .errors import InputError
 
 __all__ = [
+    "json_default",
     "INT32_MAX",
     "INT64_MAX",
     "MAX_FILE_BYTES",
@@ -852,6 +853,22 @@ def atomic_write_bytes(path: str | Path, data: bytes) -> Path:
     with atomic_path(p) as tmp, open(tmp, "wb") as f:
         f.write(data)
     return p
+
+
+def json_default(o):
+    """``json.dumps(..., default=json_default)``: numpy integers, floats and arrays as
+    numbers and lists, paths as strings; anything else a TypeError naming its type."""
+    import numpy as np
+
+    if isinstance(o, np.integer):
+        return int(o)
+    if isinstance(o, np.floating):
+        return float(o)
+    if isinstance(o, np.ndarray):
+        return o.tolist()
+    if isinstance(o, Path):
+        return str(o)
+    raise TypeError(type(o).__name__)
 
 
 def atomic_write_text(path: str | Path, text: str, encoding: str = "utf-8",

@@ -34,7 +34,6 @@ from collections import deque
 from concurrent.futures import ThreadPoolExecutor
 from contextlib import asynccontextmanager
 from importlib import resources
-from pathlib import Path
 
 from fastapi import FastAPI, Request, WebSocket, WebSocketDisconnect
 from fastapi.responses import HTMLResponse, JSONResponse, Response
@@ -100,21 +99,7 @@ class _Client:
 
 
 def _dumps(obj) -> str:
-    return json.dumps(obj, separators=(",", ":"), allow_nan=False, default=_default)
-
-
-def _default(o):
-    import numpy as np
-
-    if isinstance(o, np.integer):
-        return int(o)
-    if isinstance(o, np.floating):
-        return float(o)
-    if isinstance(o, np.ndarray):
-        return o.tolist()
-    if isinstance(o, Path):
-        return str(o)
-    raise TypeError(type(o).__name__)
+    return json.dumps(obj, separators=(",", ":"), allow_nan=False, default=V.json_default)
 
 
 def create_app(console: RigConsole, token: str | None = None, loopback: bool = True,

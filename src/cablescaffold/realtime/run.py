@@ -294,7 +294,7 @@ def write_run(res, metrics: dict, out: Path) -> dict:
     """``timeseries.csv`` (the measured columns of simulate's layout) and ``metrics.json``."""
     import csv
 
-    from ..validate import atomic_path, atomic_write_text
+    from ..validate import atomic_path, atomic_write_text, json_default
 
     cols = res.columns()
     names = list(MEASURED) + [f"{p}{i + 1}" if p != "l_ref" else f"l{i + 1}_ref"
@@ -309,18 +309,8 @@ def write_run(res, metrics: dict, out: Path) -> dict:
         for row in data:
             w.writerow([repr(float(v)) for v in row])
     mp = out / "metrics.json"
-    atomic_write_text(mp, json.dumps(metrics, indent=2, default=_json_default))
+    atomic_write_text(mp, json.dumps(metrics, indent=2, default=json_default))
     return {"timeseries": p, "metrics": mp}
-
-
-def _json_default(o):
-    if isinstance(o, np.integer):
-        return int(o)
-    if isinstance(o, np.floating):
-        return float(o)
-    if isinstance(o, np.ndarray):
-        return o.tolist()
-    raise TypeError(type(o).__name__)
 
 
 def _fault_text(latest, status: dict | None) -> str:
