@@ -635,10 +635,10 @@ def _pose_opt(pose, name: str = "--pose") -> list[float] | None:
 
 def _rig_config(scenario: str, heartbeat_ms: int, ferr_limit: float):
     from .realtime.run import rig_config
+    from .realtime.session import check_heartbeat_ms
     from .sim.scenario import load_scenario
 
-    V.integer("--heartbeat-ms", heartbeat_ms, "ms", error=UsageError, minimum=20,
-              maximum=60000)
+    check_heartbeat_ms(heartbeat_ms, error=UsageError)
     V.number("--ferr-limit", ferr_limit, "counts", error=UsageError, positive=True)
     sc = load_scenario(scenario).with_(controller="firmware")
     return rig_config(sc, heartbeat_ms=heartbeat_ms, ferr_limit=ferr_limit)
@@ -762,8 +762,9 @@ def rig_run(
     from .viz.overlay import format_run_table
 
     V.check_writable(out, "--out", error=UsageError)
-    V.integer("--heartbeat-ms", heartbeat_ms, "ms", error=UsageError, minimum=20,
-              maximum=60000)
+    from .realtime.session import check_heartbeat_ms
+
+    check_heartbeat_ms(heartbeat_ms, error=UsageError)
     V.number("--ferr-limit", ferr_limit, "counts", error=UsageError, positive=True)
     home_xyz = _pose_opt(home_pose, "--home")
     bar_ctx = None
@@ -945,8 +946,9 @@ def console(
     xyz = _pose_opt(pose)
     if xyz is not None and not virtual_rig:
         raise UsageError("--pose: only with --virtual", "--pose")
-    V.integer("--heartbeat-ms", heartbeat_ms, "ms", error=UsageError, minimum=20,
-              maximum=60000)
+    from .realtime.session import check_heartbeat_ms
+
+    check_heartbeat_ms(heartbeat_ms, error=UsageError)
     argv = ["--http", http, "--scenario", scenario, "--heartbeat-ms", str(heartbeat_ms),
             "--v-max", repr(float(v_max)), "--a-max", repr(float(a_max))]
     argv += ["--virtual"] if virtual_rig else ["--port", port]

@@ -234,6 +234,13 @@ class Message(NamedTuple):
     def size(self) -> int:
         return sum(f.size for f in self.fields)
 
+    def field(self, name: str) -> FieldSpec:
+        """The field called ``name`` (KeyError if none)."""
+        for f in self.fields:
+            if f.name == name:
+                return f
+        raise KeyError(f"{self.name} has no field {name!r}")
+
     @property
     def fmt(self) -> str:
         return "<" + "".join(f"{f.count}{_TYPES[f.type][0]}" for f in self.fields)

@@ -50,6 +50,7 @@ def _parser() -> argparse.ArgumentParser:
 
 def main(argv=None) -> int:
     from .. import validate as V
+    from ..realtime.session import check_heartbeat_ms
     from .backend import ConsoleRefused, RigConsole, VirtualProcess
     from .server import parse_bind, serve
 
@@ -73,8 +74,7 @@ def main(argv=None) -> int:
         if a.log is not None and not a.virtual:
             raise ConsoleRefused("--log: only with --virtual (the ground truth of the "
                                  "virtual rig)", "--log")
-        V.integer("--heartbeat-ms", a.heartbeat_ms, "ms", error=ConsoleRefused, minimum=20,
-                  maximum=60000)
+        check_heartbeat_ms(a.heartbeat_ms, error=ConsoleRefused)
         for name, v in (("--v-max", a.v_max), ("--a-max", a.a_max)):
             V.number(name, v, error=ConsoleRefused, positive=True, maximum=10.0)
         V.number("--rate", a.rate, "Hz", error=ConsoleRefused, minimum=1.0, maximum=120.0)

@@ -34,7 +34,7 @@ from .transport import PortClosed, Transport
 
 __all__ = ["Session", "SessionError", "Refused", "NoReply", "Disconnected",
            "ProtocolMismatch", "Pending", "WINDOW", "STATE_NAMES", "FAULT_NAMES",
-           "decode_status"]
+           "decode_status", "check_heartbeat_ms"]
 
 #: requests in flight at once (the firmware queues 2 received frames; it executes one
 #: state-changing request per tick)
@@ -47,6 +47,14 @@ STATE_NAMES = P.STATE_NAMES
 FAULT_NAMES = P.FAULT_NAMES
 ERROR_NAMES = P.ERROR_NAMES
 STOP_NAMES = P.STOP_NAMES
+def check_heartbeat_ms(value, error=InputError, name: str = "--heartbeat-ms") -> int:
+    """A host's heartbeat timeout, ms: an integer in CONFIG_RIG.heartbeat_ms's range."""
+    from .. import validate as V
+
+    f = P.BY_NAME["CONFIG_RIG"].field("heartbeat_ms")
+    return V.integer(name, value, "ms", error=error, minimum=int(f.lo), maximum=int(f.hi))
+
+
 _STATUS_DECODED = {"state", "fault", "fault_cable", "stop_cause", "latched", "flags", "queue",
                    "tick"}
 _REPLY_OF = {"IDENTIFY": "IDENTIFY_REPLY", "STATUS": "STATUS_REPLY"}
