@@ -59,7 +59,7 @@ def _scenario(m: dict):
 
 
 def load_run(run_dir) -> tuple:
-    """(SimulationResult, metrics, scenario, config) of a run folder."""
+    """(SimulationResult, metrics, scenario, config, plan) of a run folder."""
     from ..sim.result import SimulationResult
 
     d = Path(run_dir)
@@ -89,7 +89,7 @@ def load_run(run_dir) -> tuple:
         counts=per("q") * np.asarray(sc.rig.counts_per_radian, float), scenario=sc,
         status=m.get("status", "ok"), feasibility={})
     res.metrics = m
-    return res, m, sc, cfg
+    return res, m, sc, cfg, ref
 
 
 def load_simulation(sim_dir, sc):
@@ -124,13 +124,15 @@ def load_simulation(sim_dir, sc):
     return res
 
 
-def as_measured(sim, sc, cfg):
+def as_measured(sim, sc, cfg, ref=None):
     """The simulation as the rig measures it: encoder lengths, FK pose, sense-ADC currents
-    (the same :func:`~.run.measured_result` as a run)."""
-    from ..control import plan
+    (the same :func:`~.run.measured_result` as a run). ``ref``: the run's plan
+    (:func:`~.run.rig_config`'s), planned here when not given."""
+    if ref is None:
+        from ..control import plan
 
-    ref = plan(sc.rig, sc.trajectory, sc.rate, duration=sc.duration, controller="pi",
-               tension_set=sc.tension_set, pretension=sc.pretension)
+        ref = plan(sc.rig, sc.trajectory, sc.rate, duration=sc.duration, controller="pi",
+                   tension_set=sc.tension_set, pretension=sc.pretension)
     k = np.rint(sim.t * sc.rate).astype(np.int64)
     cab = sorted(cfg["cables"], key=lambda c: int(c["index"]))
     cpm = np.array([c["cpm"] for c in cab])
@@ -145,14 +147,14 @@ def as_measured(sim, sc, cfg):
 
 def compare(run_dir, sim_dir=None, progress=None) -> Comparison:
     """A run beside its simulation (simulated now when ``sim_dir`` is None)."""
-    run, rm, sc, cfg = load_run(run_dir)
+    run, rm, sc, cfg, ref = load_run(run_dir)
     if sim_dir is None:
         from ..sim import simulate
 
         sim = simulate(sc, force=True, progress=progress)
     else:
         sim = load_simulation(sim_dir, sc)
-    meas = as_measured(sim, sc, cfg)
+    meas = as_measured(sim, sc, cfg, ref)
     mm = run_metrics(meas, {})
     sim_m = sim.metrics
     rows = []
