@@ -1091,12 +1091,9 @@ static void execute(cs_core_t *c, const cs_inputs_t *in)
         code = exec_stream(c);
         break;
     case CS_MSG_STOP:
-        if (k->state == CS_STATE_MOVING) {
+        /* MOVING: a category-1 stop; ARMED: a stream not yet started is cancelled */
+        if (k->state == CS_STATE_MOVING || k->state == CS_STATE_ARMED) {
             start_stop(c, CS_STOP_STOP_CMD, 0);
-        } else if (k->state == CS_STATE_ARMED) {
-            k->q_count = 0; /* a stream not yet started is cancelled */
-            k->q_end_flag = 0;
-            k->stop_cause = CS_STOP_STOP_CMD;
         }
         break;
     case CS_MSG_ESTOP:

@@ -50,12 +50,12 @@ typedef struct {
     cs_msg_config_cable_t cable[4];
 } cs_config_t;
 typedef struct {
-    float dt; float rate_hz; float levels[4]; float inv_cpm[4]; uint32_t hb_ticks;
-    uint16_t adc_max[4]; uint16_t rate_u16; uint8_t knot_m; float inv_knot_m;
+    float dt; float rate_hz; uint16_t rate_u16; uint8_t knot_m;
+    ...;
 } cs_derived_t;
 typedef struct {
-    float p0[3]; float goal[3]; float dir[2]; float slope; float dist; float a;
-    float t_acc, t_cruise, t_total; float v1; float s1, s2;
+    float t_total;
+    ...;
 } cs_plan_t;
 typedef struct {
     uint8_t state; uint8_t fault, fault_cable, stop_cause; uint16_t latched;
