@@ -689,13 +689,7 @@ class RigConsole:
             job.done = True
 
     def _run_body(self, job: RunJob, s) -> None:
-        from ..realtime.run import (
-            Motion,
-            follow_motion,
-            result_from_telemetry,
-            run_metrics,
-            write_run,
-        )
+        from ..realtime.run import Motion, finish_run, follow_motion
         from ..realtime.session import Disconnected, SessionError
         from ..realtime.telemetry import Recorder
 
@@ -766,23 +760,10 @@ class RigConsole:
             s.recorder = None
             mon.recorder = None
             rec.close()
-        frames = cap
-        if tick0 is None:
-            tick0 = int(frames[-1][1]["tick"]) + 1 if frames else 0
-            if status == "ok":
-                status, message = "stopped", "the motion never started"
-        res = result_from_telemetry(sc, ref, cfg, frames, int(tick0), start,
-                                    status="ok" if status == "ok" else status)
-        extra = {"mode": job.mode, "port": self.port, "scenario_source": sc.source or sc.name,
-                 "home_pose": start.tolist(), "run_status": status, "message": message,
-                 "config_crc": job.crc, "tick0": int(tick0), "ticks_planned": K + 1,
-                 "telemetry": tsum | {"in_run": int(res.t.size),
-                                      "missing_in_run": int(K + 1 - res.t.size)
-                                      if status == "ok" else None},
-                 "session": dict(s.counters), "firmware": dict(s.identity or {}),
-                 "feasibility": job.verdict.as_dict(), "started_from": "console"}
-        metrics = run_metrics(res, extra)
-        write_run(res, metrics, job.out)
+        _, metrics, _, status, message = finish_run(
+            sc, ref, cfg, job.crc, cap, tick0, start, status, message, job.out, mode=job.mode,
+            port=self.port, telemetry=tsum, session=dict(s.counters),
+            firmware=dict(s.identity or {}), verdict=job.verdict, started_from="console")
         job.metrics = metrics
         job.files = [n for n in RUN_FILES if (job.out / n).exists()]
         job.progress = 1.0 if status == "ok" else job.progress

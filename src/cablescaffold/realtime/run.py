@@ -50,7 +50,7 @@ from .telemetry import Recorder
 
 __all__ = ["run_scenario", "RunResult", "RunError", "RunInterrupted", "rig_config",
            "Streamer", "result_from_telemetry", "measured_result", "MEASURED", "DEFAULT_FERR_LIMIT",
-           "DEFAULT_HEARTBEAT_MS", "write_run"]
+           "DEFAULT_HEARTBEAT_MS", "write_run", "finish_run"]
 
 DEFAULT_HEARTBEAT_MS = 300
 #: wall time between two looks of the run loop at the telemetry, s
@@ -288,6 +288,33 @@ def run_metrics(res, extra: dict) -> dict:
                       "energy_elec": full["power"]["energy_elec"]}
     m["estimated"] = dict(ESTIMATED)
     return m | extra
+
+
+def finish_run(sc, ref, cfg, crc: int, frames: list, tick0, start, status: str, message: str,
+               out: Path, *, mode: str, port: str, telemetry: dict, session: dict,
+               firmware: dict, verdict, **extra):
+    """The end of a run on a rig: its result from the TELEMETRY ``frames`` (a motion that never
+    started counts as stopped), its metrics (the run's identity: mode, port, configuration,
+    telemetry and session counters, feasibility, then ``extra``) and its files in ``out``.
+    Returns ``(result, metrics, files, status, message)``."""
+    K = ref.t.size - 1
+    if tick0 is None:
+        if status == "ok":
+            status, message = "stopped", "the motion never started"
+        tick0 = int(frames[-1][1]["tick"]) + 1 if frames else 0
+    res = result_from_telemetry(sc, ref, cfg, frames, int(tick0), start,
+                                status="ok" if status == "ok" else status)
+    info = {"mode": mode, "port": port, "scenario_source": sc.source or sc.name,
+            "home_pose": start.tolist(), "run_status": status, "message": message,
+            "config_crc": crc, "tick0": int(tick0), "ticks_planned": K + 1,
+            "telemetry": telemetry | {"in_run": int(res.t.size),
+                                      "missing_in_run": int(K + 1 - res.t.size)
+                                      if status == "ok" else None},
+            "session": session, "firmware": firmware,
+            "feasibility": verdict.as_dict()} | extra
+    metrics = run_metrics(res, info)
+    files = write_run(res, metrics, out)
+    return res, metrics, files, status, message
 
 
 def write_run(res, metrics: dict, out: Path) -> dict:
@@ -591,22 +618,9 @@ def run_scenario(scenario, port: str, out, mode: str = "onboard", home=None,
     sess.log(f"end: {status} {message}; telemetry {tsum}")
     sess.close()
     rec.close()
-    if tick0 is None:
-        if status == "ok":
-            status, message = "stopped", "the motion never started"
-        tick0 = frames[-1][1]["tick"] + 1 if frames else 0
-    res = result_from_telemetry(sc, ref, cfg, frames, int(tick0), start,
-                                status="ok" if status == "ok" else status)
-    extra = {"mode": mode, "port": port, "scenario_source": sc.source or sc.name,
-             "home_pose": start.tolist(), "run_status": status, "message": message,
-             "config_crc": crc, "tick0": int(tick0), "ticks_planned": K + 1,
-             "telemetry": tsum | {"in_run": int(res.t.size),
-                                  "missing_in_run": int(K + 1 - res.t.size)
-                                  if status == "ok" else None},
-             "session": counters, "firmware": ident,
-             "feasibility": verdict.as_dict()}
-    metrics = run_metrics(res, extra)
-    files = write_run(res, metrics, out)
+    res, metrics, files, status, message = finish_run(
+        sc, ref, cfg, crc, frames, tick0, start, status, message, out, mode=mode, port=port,
+        telemetry=tsum, session=counters, firmware=ident, verdict=verdict)
     files |= {k: out / k for k in ("telemetry.bin", "telemetry.csv", "session.log")}
     rr = RunResult(res, metrics, status, message, files)
     if status == "interrupted":
