@@ -10,7 +10,12 @@ import pytest
 from cablescaffold import protocol as P
 from cablescaffold.control.controller import CordController
 from cablescaffold.control.reference import plan
-from cablescaffold.firmware_host import FirmwareCore, FirmwareError, config_from_params
+from cablescaffold.firmware_host import (
+    FirmwareCore,
+    FirmwareError,
+    config_from_params,
+    stream_plan,
+)
 from cablescaffold.sim.scenario import load_scenario, scenario_names
 
 S = P.STATES
@@ -80,7 +85,7 @@ class Rig:
         return self.send("MOVE", x=goal[0], y=goal[1], theta=goal[2], v_max=v, a_max=a,
                          omega_max=0.0, alpha_max=0.0)
 
-    def stream(self, start_tick, points, end=False, ff=None):
+    def stream(self, start_tick, points, end=False, ff=None, tension=0, iset=0.0):
         points = np.atleast_2d(points)
         k = len(points)
         ref = np.zeros((P.STREAM_K, 4))
@@ -88,7 +93,8 @@ class Rig:
         f = np.zeros((P.STREAM_K, 4)) if ff is None else ff
         return self.send("STREAM_POINTS", start_tick=start_tick, count=k,
                          flags=P.STREAM_FLAG_END if end else 0, ref=ref.ravel(),
-                         ff=np.ravel(f), mode=[0] * P.STREAM_K)
+                         ff=np.ravel(f), tension=[tension] * P.STREAM_K,
+                         iset=[iset] * P.STREAM_K)
 
     @property
     def state(self):
@@ -408,6 +414,46 @@ def test_stream_end_holds_the_last_point():
     assert r.state == "ARMED" and r.core.counters()["underruns"] == 0
 
 
+@pytest.mark.parametrize("direction", [1, -1])
+def test_tension_held_cable_runs_its_current_loop(direction):
+    """Cable 2 held by its current: its level follows iset - i (the ADC's |i| taken in the
+    direction of the voltage left over the back-EMF) through kpi, kii and the feed-forward,
+    whatever its length error; the other cords keep their PI. A STOP hands it back to the PI
+    without a jump (bumpless)."""
+    r = Rig()
+    r.arm()
+    d = r.core.core.ctl.drv
+    kpi, kii, amps = d.kpi[1], d.kii[1], d.amps[1]
+    t0 = r.core.tick_count + 10
+    for j in range(4):
+        assert r.stream(t0 + 3 * j, np.zeros((3, 4)), ff=np.full((3, 4), 20.0), tension=2,
+                        iset=0.5).name == "ACK"
+    while r.core.tick_count < t0:
+        r.tick(counts=[0, 0, 0, 0], adc=[0, 0, 0, 0])
+    pwm, _ = r.tick(counts=[0, 30, 0, 0], adc=[0, 0, 0, 0])  # the stream's first point
+    assert r.core.core.ctl.tension == 2
+    # no current measured: ei = 0.5 A, u = ff + kpi ei + kii ei; the others: e = 0, u = ff
+    assert pwm[1] == round(20.0 + (kpi + kii) * 0.5)
+    assert list(pwm[[0, 2, 3]]) == [20, 20, 20]
+    # 0.4 A measured; the cord winds in fast (back-EMF above the last level): the current
+    # runs against the drive, and the core sees -0.4 A; or with the motor still, +0.4 A
+    adc = round(0.4 / amps)
+    i_meas = adc * amps
+    delta = 200 if direction < 0 else 0
+    integ = 0.5
+    pwm, _ = r.tick(counts=[0, 30 + delta, 0, 0], adc=[0, adc, 0, 0])
+    ei = 0.5 - direction * i_meas
+    integ += ei
+    assert pwm[1] == round(20.0 + kpi * ei + kii * integ)
+    last = pwm[1]
+    r.send("STOP")  # the reply's tick: the PI takes cable 2 back from its last level
+    assert r.core.core.ctl.tension == 0
+    # integ = (last - kp e - ff) / ki, so u = last + ki e: no jump but one tick's integral
+    e = 0.0 - (30 + delta)
+    step = abs(r.cfg["cables"][1]["ki"] * e) + 1.0
+    assert abs(int(r.core.core.ctl.pwm[1]) - int(last)) <= step, (r.core.core.ctl.pwm[1], last)
+
+
 def test_stream_underrun_is_a_controlled_stop():
     r = Rig(stop_decel=1.0)  # 10 counts per tick = 3.9 cm/s: 8 ticks of ramp
     r.arm()
@@ -426,7 +472,8 @@ def test_stream_underrun_is_a_controlled_stop():
 
 @pytest.mark.parametrize("case,code", [
     ("late", "LATE"), ("gap", "NOT_CONTIGUOUS"), ("full", "QUEUE_FULL"), ("jump", "JUMP"),
-    ("range", "RANGE"), ("mode", "NOT_SUPPORTED"), ("disarmed", "BAD_STATE"),
+    ("range", "RANGE"), ("tension", "BAD_VALUE"), ("iset", "BAD_VALUE"),
+    ("disarmed", "BAD_STATE"),
 ])
 def test_stream_refusals(case, code):
     r = Rig(jump_limit=100)
@@ -449,9 +496,12 @@ def test_stream_refusals(case, code):
         rep = r.stream(now + 5, [[0, 0, 500, 0]])
     elif case == "range":
         rep = r.stream(now + 5, [[0, 0, 0, 1e6]])
-    elif case == "mode":
+    elif case in ("tension", "iset"):  # a cable that is not there, a current not finite
         rep = r.send("STREAM_POINTS", check=False, start_tick=now + 5, count=1, flags=0,
-                     ref=np.zeros(12), ff=np.zeros(12), mode=[1, 0, 0])
+                     ref=np.zeros(12), ff=np.zeros(12),
+                     tension=[5 if case == "tension" else 1, 0, 0],
+                     iset=[np.nan if case == "iset" else 0.5, 0.0, 0.0])
+        assert rep.fields["field"] == (5 if case == "tension" else 6), rep
     else:
         rep = r.stream(now + 5, pts)
     assert rep.name == "ERROR" and rep.fields["code"] == E[code], rep
@@ -573,7 +623,7 @@ def test_pi_equals_numba_controller():
             pts[:n] = c_ref[sent:sent + n]
             core.rx(P.encode_frame("STREAM_POINTS", seq, start_tick=start + sent, count=n,
                                    flags=1 if sent + n == K else 0, ref=pts.ravel(),
-                                   ff=np.zeros(12), mode=[0, 0, 0]))
+                                   ff=np.zeros(12), tension=[0, 0, 0], iset=np.zeros(3)))
             seq += 1
             sent += n
             core.poll()
@@ -588,7 +638,7 @@ def test_pi_equals_numba_controller():
             pts[:n] = c_ref[sent:sent + n]
             core.rx(P.encode_frame("STREAM_POINTS", seq, start_tick=start + sent, count=n,
                                    flags=1 if sent + n == K else 0, ref=pts.ravel(),
-                                   ff=np.zeros(12), mode=[0, 0, 0]))
+                                   ff=np.zeros(12), tension=[0, 0, 0], iset=np.zeros(3)))
             seq += 1
             sent += n
             core.poll()
@@ -616,6 +666,103 @@ def test_pi_equals_numba_controller():
     print(f"PI: {diff.size} duties, {int(diff.sum())} differ by one level at ties, "
           f"{int((np.abs(duty_py) == 255).sum())} saturated")
     assert np.any(np.abs(duty_py) == 255)  # saturation was exercised
+
+
+def _tension_held_sign(iset, pwm_prev, delta, bemf, margin):
+    """The core's direction of a held current (cs_core.c, controllers), in float32 as it
+    computes it: the voltage left over the back-EMF, or the set point's direction."""
+    left = np.float32(pwm_prev) - np.float32(bemf) * np.float32(delta)
+    neg = (not left > np.float32(margin)) if iset < 0 else bool(left < -np.float32(margin))
+    return -1.0 if neg else 1.0
+
+
+def test_tension_law_equals_numba_controller():
+    """pi+ff+tension streamed (feed-forward levels, the tension-held cable and its current
+    set point per tick): the same counts and the same measured current (the ADC's |i| in the
+    direction the core infers) give the numba law's duties, within one level at rounding
+    ties, through the switches of the held cable (bumpless transfers back to the PI)."""
+    sc = SC1
+    ref = plan(sc.rig, sc.trajectory, sc.rate, controller="pi+ff+tension",
+               tension_set=sc.tension_set, pretension=sc.pretension)
+    ctrl = CordController(sc.rig, ref, rate=sc.rate, kp=sc.kp, ki=sc.ki,
+                          gain_units=sc.gain_units)
+    cfg = config_from_params(sc.rig, ctrl.params, jump_limit=5000, ferr_limit=1e6)
+    sp = stream_plan(ctrl.tables, ctrl.params)
+    K = len(sp["c_ref"])
+    assert np.count_nonzero(np.diff(sp["tension"])) >= 2  # the held cable changes
+    rng = np.random.default_rng(7)
+    counts = _counts_sequence(sp["c_ref"], rng)
+    true_i = (ctrl.tables.current_ff + 0.2 * np.sin(np.arange(K)[:, None] / 37.0)
+              + rng.normal(0.0, 0.05, (K, 4)))
+    adc = P.adc_counts(true_i)
+    core = FirmwareCore()
+    crc = core.configure(cfg)
+    drv = core.core.ctl.drv
+    bemf, margin, amps = list(drv.bemf), list(drv.sign_margin), list(drv.amps)
+    host = _StreamHost(core)
+    host.send("HOME", x=START[0], y=START[1], theta=START[2])
+    host.send("ARM", config_crc=crc)
+    start = core.tick_count + 1
+    sent = host.stream(sp, start, 0)
+    while core.tick_count < start:
+        core.tick(np.zeros(4, np.int64))
+        core.poll()
+        sent = host.stream(sp, start, sent)
+    ctrl.reset()
+    duty_c = np.zeros((K, 4), np.int64)
+    duty_py = np.zeros((K, 4), np.int64)
+    prev_counts = np.zeros(4, np.int64)
+    prev_pwm = np.zeros(4)
+    for k in range(K):
+        sent = host.stream(sp, start, sent)
+        cur = np.zeros(4)
+        c = int(sp["tension"][k]) - 1
+        if c >= 0:
+            s = _tension_held_sign(sp["iset"][k], prev_pwm[c], counts[k, c] - prev_counts[c],
+                                   bemf[c], margin[c])
+            cur[c] = s * adc[k, c] * amps[c]
+        pwm, en = core.tick(counts[k], adc[k])
+        core.poll()
+        host.check()
+        assert en == 1, (k, core.state)
+        duty_c[k] = pwm
+        duty_py[k] = np.rint(ctrl.update(k / sc.rate, counts[k], cur) * 255)
+        prev_counts, prev_pwm = counts[k], pwm.astype(float)
+    assert core.state == "ARMED"
+    held = sp["tension"] > 0
+    diff = duty_c != duty_py
+    assert np.all(np.abs(duty_c - duty_py) <= 1)
+    assert diff.sum() <= 0.002 * diff.size, diff.sum()
+    print(f"tension law: {diff.size} duties ({int(held.sum())} ticks with a held cable), "
+          f"{int(diff.sum())} differ by one level")
+
+
+class _StreamHost:
+    """Requests to a core answered by ACK, and a stream_plan sent ahead of its ticks."""
+
+    def __init__(self, core):
+        self.core, self.seq = core, 0
+
+    def check(self):
+        for fr in P.FrameParser().feed(self.core.tx()):
+            assert fr.name == "ACK", fr
+
+    def send(self, name, **f):
+        self.core.rx(P.encode_frame(name, self.seq, **f))
+        self.seq += 1
+        self.core.poll()
+        self.core.tick(np.zeros(4, np.int64))
+        self.core.poll()
+        self.check()
+
+    def stream(self, sp, first, sent):
+        if sent < len(sp["c_ref"]) and self.core.core.ctl.q_count < P.QUEUE_POINTS - P.STREAM_K:
+            f = P.stream_fields(first=first, i=sent, **sp)
+            self.core.rx(P.encode_frame("STREAM_POINTS", self.seq, **f))
+            self.seq += 1
+            self.core.poll()
+            return sent + f["count"]
+        return sent
 
 
 # ---- the on-board trapezoid and IK against the host's plan ----------------------------------

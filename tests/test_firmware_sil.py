@@ -47,7 +47,11 @@ def test_firmware_matches_the_numba_pi(numba_runs, scenario, reference):
 @pytest.mark.parametrize("change, field", [
     (dict(controller="firmware", rate=5000.0), "controller.rate"),
     (dict(controller="firmware", reference="sideways"), "controller.reference"),
-], ids=["rate-beyond-the-mcu", "unknown-reference"])
+    (dict(controller="firmware", plan="pi+ff"), "controller.plan"),
+    (dict(controller="pi", plan="pi+ff+tension"), "controller.plan"),
+    (dict(controller="firmware", reference="stream", plan="pid"), "controller.plan"),
+], ids=["rate-beyond-the-mcu", "unknown-reference", "feed-forward-on-board",
+        "plan-without-firmware", "unknown-plan"])
 def test_firmware_scenario_refusals(change, field):
     with pytest.raises(ScenarioError) as info:
         load_scenario("paper-test1").with_(**change)
@@ -91,3 +95,59 @@ def test_cli_simulate_with_the_firmware(tmp_path, capsys, monkeypatch):
     assert info.value.code in (0, None)
     assert (out / "timeseries.csv").is_file() and (out / "metrics.json").is_file()
     assert "scenario 'paper-test2'" in capsys.readouterr().out
+
+
+def test_firmware_streams_the_feed_forward():
+    """plan = "pi+ff": the model feed-forward streamed as PWM levels with each set point;
+    the same law as the numba pi+ff (measured: every RMS row within 0.1 %)."""
+    sc = load_scenario("paper-test1")
+    base = cs.simulate(sc.with_(controller="pi+ff"))
+    fw = cs.simulate(sc.with_(controller="firmware", reference="stream", plan="pi+ff"))
+    for k, v in base.metrics["rms_error"].items():
+        assert fw.metrics["rms_error"][k] == pytest.approx(v, rel=RTOL), k
+
+
+def test_firmware_holds_the_redundant_cable_by_its_current():
+    """plan = "pi+ff+tension" on paper-test1 (inside the wrench-closure workspace): the core
+    holds the redundant cable with its current loop and no cord goes slack, where the plain
+    PI slackens cords. Against the numba pi+ff+tension with the same 10-bit current sense the
+    RMS rows agree within 50 %, not to 1 %: the numba law reads the signed current, the core
+    the sense resistor's |i| in a direction it infers (measured: rows 0.68 to 1.0 of the
+    numba law's)."""
+    from cablescaffold import protocol as P
+
+    sc = load_scenario("paper-test1")
+    step = P.ADC_VREF / P.ADC_FULL_SCALE / P.R_SENSE
+    base = cs.simulate(sc.with_(controller="pi+ff+tension", current_resolution=step))
+    fw = cs.simulate(sc.with_(controller="firmware", reference="stream", plan="pi+ff+tension"))
+    plain = cs.simulate(sc.with_(controller="firmware", reference="stream"))
+    slack = lambda r: sum(v["events"] for v in r.metrics["slack"].values())  # noqa: E731
+    assert fw.status == "ok"
+    assert slack(fw) == 0 and slack(base) == 0 and slack(plain) > 0, slack(plain)
+    for k, v in base.metrics["rms_error"].items():
+        assert 1 / 1.5 < fw.metrics["rms_error"][k] / v < 1.5, (k, fw.metrics["rms_error"][k], v)
+    assert min(fw.metrics["tension"]["min"].values()) > 0.0
+
+
+def test_stream_plan_holds_one_cable_by_its_current():
+    from cablescaffold.control import CordController, plan
+    from cablescaffold.firmware_host import stream_plan
+
+    sc = load_scenario("paper-test1")
+    ref = plan(sc.rig, sc.trajectory, sc.rate, controller="pi+ff+tension",
+               tension_set=sc.tension_set, pretension=sc.pretension)
+    ctrl = CordController(sc.rig, ref, sc.rate, sc.kp, sc.ki, sc.gain_units)
+    sp = stream_plan(ctrl.tables, ctrl.params)
+    p, t = ctrl.params, ctrl.tables
+    held = t.mode != 0
+    k = int(np.argmax(held.any(axis=1)))
+    c = int(np.argmax(held[k]))
+    assert sp["tension"][k] == c + 1 and sp["iset"][k] == t.current_ff[k, c]
+    v = p.R[c] * t.current_ff[k, c] + p.Ke_out[c] * t.rate[k, c]
+    assert sp["ff"][k, c] == pytest.approx(v * p.levels[c] / p.vmax[c])
+    other = (c + 1) % 4
+    assert sp["ff"][k, other] == pytest.approx(t.voltage_ff[k, other] * p.levels[other]
+                                               / p.vmax[other])
+    two = t._replace(mode=np.ones_like(t.mode))
+    with pytest.raises(ValueError, match="holds 4 cables by their current"):
+        stream_plan(two, p)

@@ -99,7 +99,7 @@ def test_nothing_moves_before_home_and_arm(rig, config):
     pose0 = rig.plant.X[:3].copy()
     move = dict(goal=[0.3, 0.3, 0.0], v_max=0.05, a_max=0.1)
     pts = dict(start_tick=10**6, count=1, flags=1, ref=np.zeros(12), ff=np.zeros(12),
-               mode=[0, 0, 0])
+               tension=[0, 0, 0], iset=np.zeros(3))
     with Session(rig.port) as s:
         s.connect()
         with pytest.raises(Refused, match="NOT_CONFIGURED"):

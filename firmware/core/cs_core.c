@@ -291,6 +291,11 @@ void cs_config_derive(const cs_config_t *cfg, cs_derived_t *d)
         }
         d->levels[i] = (float)g->levels;
         d->inv_cpm[i] = 1.0f / g->cpm;
+        d->kpi[i] = g->kpi * d->levels[i] / g->vmax;
+        d->kii[i] = g->kii * d->dt * d->levels[i] / g->vmax;
+        d->amps[i] = g->adc_vref / 1023.0f / g->r_sense;
+        d->bemf[i] = g->ke * hz * d->levels[i] / g->vmax;
+        d->sign_margin[i] = CS_TENSION_SIGN_COUNTS * d->bemf[i];
     }
     d->knot_m = cs_knot_m(hz);
     d->inv_knot_m = 1.0f / (float)d->knot_m;
@@ -646,12 +651,6 @@ static void handle(cs_core_t *c, cs_rx_frame_t *f)
         cs_msg_stream_points_t *m = &c->mb.req.stream;
         uint8_t j, i;
         cs_decode_stream_points(f->payload, m);
-        for (j = 0; j < CS_STREAM_K; j++) {
-            if (m->mode[j] != 0u) {
-                send_error(c, f->id, f->seq, CS_ERR_NOT_SUPPORTED, 5, CS_CABLE_NONE);
-                return;
-            }
-        }
         field = cs_check_stream_points(m);
         if (field != CS_FIELD_NONE) {
             break;
@@ -816,8 +815,9 @@ static void clear_motion(cs_ctl_t *k)
     k->source = CS_SRC_NONE;
     k->q_count = 0;
     k->q_end_flag = 0;
+    k->tension = k->prev_tension = 0;
     for (i = 0; i < CS_FW_CABLES; i++) {
-        k->integ[i] = 0.0f;
+        k->integ[i] = k->integ_i[i] = k->ff[i] = 0.0f;
     }
 }
 
@@ -851,6 +851,7 @@ static void start_stop(cs_core_t *c, uint8_t cause, uint8_t to_disarm)
     k->stop_to_disarm = to_disarm;
     k->q_count = 0;
     k->q_end_flag = 0;
+    k->tension = 0; /* a stop holds every cord by its length (bumpless from the current loop) */
     if (k->state != CS_STATE_MOVING) {
         if (k->state == CS_STATE_ARMED && to_disarm) {
             k->state = CS_STATE_DISARMED; /* at rest already: power off */
@@ -948,6 +949,8 @@ static uint8_t exec_stream(cs_core_t *c)
             p->ref[i] = m->ref[j * CS_FW_CABLES + i];
             p->ff[i] = m->ff[j * CS_FW_CABLES + i];
         }
+        p->tension = m->tension[j];
+        p->iset = m->iset[j];
         k->q_count++;
     }
     k->q_end_flag = (uint8_t)(m->flags & CS_STREAM_FLAG_END);
@@ -1076,6 +1079,7 @@ static void execute(cs_core_t *c, const cs_inputs_t *in)
                 k->f_ring[i] = 1.0f;
             }
             k->pre_knot = (uint8_t)(m > 1u);
+            k->tension = 0; /* the on-board MOVE holds every cord by its length */
             for (i = 0; i < CS_FW_CABLES; i++) {
                 k->ff[i] = 0.0f;
                 k->seg_end[i] = m > 1u ? mv->ref1[i] : k->ref[i];
@@ -1267,6 +1271,8 @@ static void reference(cs_core_t *c)
                 k->ref[i] = p->ref[i];
                 k->ff[i] = p->ff[i];
             }
+            k->tension = p->tension;
+            k->iset = p->iset;
             k->q_head = (uint8_t)((k->q_head + 1u) % CS_QUEUE_POINTS);
             k->q_count--;
             k->q_tick++;
@@ -1325,14 +1331,55 @@ static void telemetry(cs_core_t *c, const cs_inputs_t *in)
     c->tlm_seq++;
 }
 
+/* The cord controllers (control/controller.py's law): the PI on each cord's count error e,
+ * but for the tension-held cable (k->tension = c: cable c - 1) a PI on its current error,
+ * iset - i, with the host's feed-forward R iset + Ke N rate in ff (levels), the same
+ * conditional integration and saturation (cs_pi_step on A instead of counts). Back from the
+ * current loop, the PI starts from the last level (bumpless: integ = (pwm - kp e - ff) / ki).
+ *
+ * The sense resistor shows |i| only. Its direction: that of the voltage left over the
+ * back-EMF in the last period, V - Ke N w, in levels pwm - bemf * delta (the motor's L/R is
+ * far shorter than a period, so the current follows it), when that clears the margin of
+ * CS_TENSION_SIGN_COUNTS counts per tick of back-EMF (an encoder's +-1 count of quantisation
+ * and the period's change of speed); else the set point's direction. Measured in the loop
+ * (sim/firmware_loop.py, paper-test1 at 200 Hz): with the set point's direction alone the
+ * held cords slacken 3 times (2-3 % of the ticks have the current the other way, where dry
+ * friction turns it over); with no margin the estimate runs away (a wrong sign feeds
+ * itself); margins of 2 to 4 counts give no slack and the numba law's errors (8 does not). */
+static void controllers(cs_ctl_t *k, const cs_inputs_t *in, const float e[CS_FW_CABLES])
+{
+    uint8_t i;
+    for (i = 0; i < CS_FW_CABLES; i++) {
+        const cs_msg_config_cable_t *g = &k->active.cable[i];
+        if (k->tension == (uint8_t)(i + 1u)) {
+            float im = (float)in->adc[i] * k->drv.amps[i];
+            float left = (float)k->pwm[i] - k->drv.bemf[i] * (float)k->delta[i];
+            float margin = k->drv.sign_margin[i];
+            uint8_t neg = k->iset < 0.0f ? !(left > margin) : left < -margin;
+            float ei = k->iset - (neg ? -im : im);
+            k->pwm[i] = cs_pi_step(k->drv.kpi[i], k->drv.kii[i], k->drv.levels[i], ei,
+                                   k->ff[i], &k->integ_i[i]);
+            continue;
+        }
+        if (k->prev_tension == (uint8_t)(i + 1u)) {
+            k->integ[i] = g->ki > 0.0f
+                        ? ((float)k->pwm[i] - g->kp * e[i] - k->ff[i]) / g->ki : 0.0f;
+        }
+        k->pwm[i] = cs_pi_step(g->kp, g->ki, k->drv.levels[i], e[i], k->ff[i], &k->integ[i]);
+    }
+    k->prev_tension = k->tension;
+}
+
 void cs_core_tick(cs_core_t *c, const cs_inputs_t *in, cs_outputs_t *out)
 {
     cs_ctl_t *k = &c->ctl;
     uint8_t i;
     /* 1. encoders: an impossible transition or a jump of the count */
     for (i = 0; i < CS_FW_CABLES; i++) {
+        k->delta[i] = 0;
         if (k->configured && k->have_counts) {
             int32_t d = since(in->counts[i], k->last_counts[i]);
+            k->delta[i] = d;
             uint32_t mag = d < 0 ? (uint32_t)0u - (uint32_t)d : (uint32_t)d;
             uint8_t ev = in->encoder_error[i] ? CS_FAULT_ENCODER
                        : mag > k->active.rig.jump_limit ? CS_FAULT_COUNT_JUMP : 0u;
@@ -1404,19 +1451,16 @@ void cs_core_tick(cs_core_t *c, const cs_inputs_t *in, cs_outputs_t *out)
             }
         }
         if (powered(k->state)) {
-            for (i = 0; i < CS_FW_CABLES; i++) {
-                const cs_msg_config_cable_t *g = &k->active.cable[i];
-                k->pwm[i] = cs_pi_step(g->kp, g->ki, k->drv.levels[i], e[i], k->ff[i],
-                                       &k->integ[i]);
-            }
+            controllers(k, in, e);
             k->enable = 1;
         }
     }
     if (!powered(k->state)) {
         for (i = 0; i < CS_FW_CABLES; i++) {
             k->pwm[i] = 0;
-            k->integ[i] = 0.0f;
+            k->integ[i] = k->integ_i[i] = 0.0f;
         }
+        k->prev_tension = k->tension = 0;
         k->enable = 0;
     }
     for (i = 0; i < CS_FW_CABLES; i++) {

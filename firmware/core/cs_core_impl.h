@@ -77,6 +77,13 @@ typedef struct {
     uint16_t rate_u16;                /* rate_hz rounded (the layer's timer), 0: out of range */
     uint8_t knot_m;                   /* MOVE knot interval, ticks (a power of two, cs_knot_m) */
     float inv_knot_m;                 /* 1 / knot_m (exact) */
+    /* the tension-held cable's current loop in the tick's units */
+    float kpi[CS_FW_CABLES];          /* kpi levels / vmax: PWM levels per A */
+    float kii[CS_FW_CABLES];          /* kii dt levels / vmax: levels per A and sample */
+    float amps[CS_FW_CABLES];         /* A per ADC count: adc_vref / 1023 / r_sense */
+    float bemf[CS_FW_CABLES];         /* back-EMF in PWM levels per count per tick:
+                                         ke rate levels / vmax */
+    float sign_margin[CS_FW_CABLES];  /* CS_TENSION_SIGN_COUNTS * bemf */
 } cs_derived_t;
 
 /* HOME as the main loop prepares it: the IK lengths at the pose and the cord-length range in
@@ -132,6 +139,8 @@ typedef struct {
 typedef struct {
     float ref[CS_FW_CABLES]; /* counts from home */
     float ff[CS_FW_CABLES];  /* feed-forward, PWM levels */
+    float iset;              /* current set point of the tension-held cable, A */
+    uint8_t tension;         /* 0: all position-held; c: cable c - 1 tension-held */
 } cs_point_t;
 
 /* what the tick reports for STATUS (a consistent snapshot, taken in the tick) */
@@ -181,11 +190,17 @@ typedef struct { /* written by the tick only */
     int32_t home_counts[CS_FW_CABLES];
     int32_t cnt_lo[CS_FW_CABLES], cnt_hi[CS_FW_CABLES]; /* cord range, counts from home */
     int32_t last_counts[CS_FW_CABLES];
+    int32_t delta[CS_FW_CABLES];    /* counts over the last period (0 without a previous) */
     float pose[3];                  /* reference pose (when pose_valid) */
     float ref[CS_FW_CABLES];        /* reference, counts from home */
     float prev_ref[CS_FW_CABLES];   /* reference of the previous tick (its step: a stop) */
     float ff[CS_FW_CABLES];         /* feed-forward, levels */
     float integ[CS_FW_CABLES];      /* sum of the count errors */
+    /* the tension-held cable (streams): its current loop instead of the PI on its length */
+    uint8_t tension;                /* 0: none; c: cable c - 1 (this tick's point) */
+    uint8_t prev_tension;           /* the last tick's (bumpless transfer back) */
+    float iset;                     /* its current set point, A */
+    float integ_i[CS_FW_CABLES];    /* sum of the current errors, A samples */
     /* MOVE: knots every M = drv.knot_m ticks, linear between them (cs_core.c, move_reference) */
     cs_plan_t plan;
     uint32_t move_k;                /* ticks since the MOVE started (this tick's index) */

@@ -57,6 +57,9 @@ int16_t cs_round_half_even(float u);
 #define CS_KNOT_HZ_MAX 200.0f
 #define CS_KNOT_HZ_FAST 125.0f
 uint8_t cs_knot_m(float rate_hz);
+/* the tension-held cable: the back-EMF (counts per tick) the current's direction estimate
+ * must clear (cs_core.c, controllers) */
+#define CS_TENSION_SIGN_COUNTS 4.0f
 #define CS_K_NONE 0xFFFFFFFFu /* cs_ctl_t.end_k: not known yet */
 int16_t cs_pi_step(float kp, float ki, float levels, float e, float ff, float *integ);
 

@@ -5,8 +5,8 @@
 #include <stdint.h>
 #include <string.h>
 
-#define CS_PROTOCOL_VERSION 1u
-#define CS_FIRMWARE_VERSION 0x0100u
+#define CS_PROTOCOL_VERSION 2u
+#define CS_FIRMWARE_VERSION 0x0200u
 #define CS_FRAME_START 0xA5u
 #define CS_MAX_PAYLOAD 120u
 #define CS_FRAME_OVERHEAD 6u
@@ -67,7 +67,7 @@
 #define CS_MSG_CONFIG_RIG 0x10u
 #define CS_LEN_CONFIG_RIG 31u
 #define CS_MSG_CONFIG_CABLE 0x11u
-#define CS_LEN_CONFIG_CABLE 67u
+#define CS_LEN_CONFIG_CABLE 71u
 #define CS_MSG_CONFIG_COMMIT 0x12u
 #define CS_LEN_CONFIG_COMMIT 0u
 #define CS_MSG_HOME 0x20u
@@ -79,7 +79,7 @@
 #define CS_MSG_MOVE 0x23u
 #define CS_LEN_MOVE 28u
 #define CS_MSG_STREAM_POINTS 0x24u
-#define CS_LEN_STREAM_POINTS 105u
+#define CS_LEN_STREAM_POINTS 117u
 #define CS_MSG_STOP 0x25u
 #define CS_LEN_STOP 0u
 #define CS_MSG_ESTOP 0x26u
@@ -124,6 +124,7 @@
 #define CS_F_CONFIG_CABLE_ADC_VREF 13u
 #define CS_F_CONFIG_CABLE_KPI 14u
 #define CS_F_CONFIG_CABLE_KII 15u
+#define CS_F_CONFIG_CABLE_KE 16u
 #define CS_F_HOME_X 0u
 #define CS_F_HOME_Y 1u
 #define CS_F_HOME_THETA 2u
@@ -140,7 +141,8 @@
 #define CS_F_STREAM_POINTS_FLAGS 2u
 #define CS_F_STREAM_POINTS_REF 3u
 #define CS_F_STREAM_POINTS_FF 4u
-#define CS_F_STREAM_POINTS_MODE 5u
+#define CS_F_STREAM_POINTS_TENSION 5u
+#define CS_F_STREAM_POINTS_ISET 6u
 
 /* payload size of a host -> firmware message, -1 if the id is not one */
 static inline int cs_h2m_len(uint8_t id)
@@ -192,8 +194,9 @@ typedef struct { /* CONFIG_CABLE (0x11) */
     float i_limit; /* A over-current limit */
     float r_sense; /* ohm current-sense resistance */
     float adc_vref; /* V ADC reference (full scale 1023) */
-    float kpi; /* V/A current-loop gain (tension mode, reserved) */
-    float kii; /* V/(A*s) current-loop integral gain (reserved) */
+    float kpi; /* V/A current-loop gain (tension-held cable) */
+    float kii; /* V/(A*s) current-loop integral gain */
+    float ke; /* V*s/count back-EMF per encoder count per second (the held current's direction) */
 } cs_msg_config_cable_t;
 typedef struct { /* HOME (0x20) */
     float x; /* m */
@@ -218,7 +221,8 @@ typedef struct { /* STREAM_POINTS (0x24) */
     uint8_t flags; /* 1 bit 0: the last point ends the stream */
     float ref[12]; /* counts set points: point j cable i at j*4+i, counts from home ((l_home - l) * cpm) */
     float ff[12]; /* levels feed-forward per point */
-    uint8_t mode[3]; /* 1 bit i: cable i tension-held (not supported: 0) */
+    uint8_t tension[3]; /* 1 per point: 0 every cord position-held; c: cable c - 1 tension-held (current loop) */
+    float iset[3]; /* A per point: current set point of the tension-held cable (its ff holds R iset + Ke N rate) */
 } cs_msg_stream_points_t;
 typedef struct { /* ACK (0x80) */
     uint8_t msg_id; /* 1 id of the request */
@@ -373,6 +377,7 @@ static inline void cs_decode_config_cable(const uint8_t *p, cs_msg_config_cable_
     m->adc_vref = cs_get_f32(p + 55);
     m->kpi = cs_get_f32(p + 59);
     m->kii = cs_get_f32(p + 63);
+    m->ke = cs_get_f32(p + 67);
 }
 static inline void cs_encode_config_cable(uint8_t *p, const cs_msg_config_cable_t *m)
 {
@@ -392,6 +397,7 @@ static inline void cs_encode_config_cable(uint8_t *p, const cs_msg_config_cable_
     cs_put_f32(p + 55, m->adc_vref);
     cs_put_f32(p + 59, m->kpi);
     cs_put_f32(p + 63, m->kii);
+    cs_put_f32(p + 67, m->ke);
 }
 /* index of the first field out of range or not finite, CS_FIELD_NONE if none */
 static inline uint8_t cs_check_config_cable(const cs_msg_config_cable_t *m)
@@ -412,6 +418,7 @@ static inline uint8_t cs_check_config_cable(const cs_msg_config_cable_t *m)
     { float v = m->adc_vref; if (!(v >= 0.5f && v <= 10.0f)) return 13u; }
     { float v = m->kpi; if (!(v >= 0.0f && v <= 10000.0f)) return 14u; }
     { float v = m->kii; if (!(v >= 0.0f && v <= 1000000.0f)) return 15u; }
+    { float v = m->ke; if (!(v >= 0.0f && v <= 1000.0f)) return 16u; }
     return CS_FIELD_NONE;
 }
 
@@ -491,7 +498,8 @@ static inline void cs_decode_stream_points(const uint8_t *p, cs_msg_stream_point
     m->flags = cs_get_u8(p + 5);
     { uint8_t i; for (i = 0; i < 12u; i++) m->ref[i] = cs_get_f32(p + 6 + 4u * i); }
     { uint8_t i; for (i = 0; i < 12u; i++) m->ff[i] = cs_get_f32(p + 54 + 4u * i); }
-    { uint8_t i; for (i = 0; i < 3u; i++) m->mode[i] = cs_get_u8(p + 102 + 1u * i); }
+    { uint8_t i; for (i = 0; i < 3u; i++) m->tension[i] = cs_get_u8(p + 102 + 1u * i); }
+    { uint8_t i; for (i = 0; i < 3u; i++) m->iset[i] = cs_get_f32(p + 105 + 4u * i); }
 }
 static inline void cs_encode_stream_points(uint8_t *p, const cs_msg_stream_points_t *m)
 {
@@ -500,7 +508,8 @@ static inline void cs_encode_stream_points(uint8_t *p, const cs_msg_stream_point
     cs_put_u8(p + 5, m->flags);
     { uint8_t i; for (i = 0; i < 12u; i++) cs_put_f32(p + 6 + 4u * i, m->ref[i]); }
     { uint8_t i; for (i = 0; i < 12u; i++) cs_put_f32(p + 54 + 4u * i, m->ff[i]); }
-    { uint8_t i; for (i = 0; i < 3u; i++) cs_put_u8(p + 102 + 1u * i, m->mode[i]); }
+    { uint8_t i; for (i = 0; i < 3u; i++) cs_put_u8(p + 102 + 1u * i, m->tension[i]); }
+    { uint8_t i; for (i = 0; i < 3u; i++) cs_put_f32(p + 105 + 4u * i, m->iset[i]); }
 }
 /* index of the first field out of range or not finite, CS_FIELD_NONE if none */
 static inline uint8_t cs_check_stream_points(const cs_msg_stream_points_t *m)
@@ -509,7 +518,8 @@ static inline uint8_t cs_check_stream_points(const cs_msg_stream_points_t *m)
     { uint8_t v = m->flags; if (v > 1u) return 2u; }
     { uint8_t i; for (i = 0; i < 12u; i++) { float v = m->ref[i]; if (!(v >= -10000000.0f && v <= 10000000.0f)) return 3u; } }
     { uint8_t i; for (i = 0; i < 12u; i++) { float v = m->ff[i]; if (!(v >= -32767.0f && v <= 32767.0f)) return 4u; } }
-    { uint8_t i; for (i = 0; i < 3u; i++) { uint8_t v = m->mode[i]; if (v > 0u) return 5u; } }
+    { uint8_t i; for (i = 0; i < 3u; i++) { uint8_t v = m->tension[i]; if (v > 4u) return 5u; } }
+    { uint8_t i; for (i = 0; i < 3u; i++) { float v = m->iset[i]; if (!(v >= -100.0f && v <= 100.0f)) return 6u; } }
     return CS_FIELD_NONE;
 }
 

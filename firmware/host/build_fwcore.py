@@ -51,6 +51,7 @@ typedef struct {
 } cs_config_t;
 typedef struct {
     float dt; float rate_hz; uint16_t rate_u16; uint8_t knot_m;
+    float kpi[4], kii[4], amps[4], bemf[4], sign_margin[4];
     ...;
 } cs_derived_t;
 typedef struct {
@@ -65,6 +66,7 @@ typedef struct {
     float integ[4]; cs_plan_t plan; uint32_t move_k; uint32_t end_k; float stop_f;
     cs_derived_t drv; int32_t cnt_lo[4], cnt_hi[4];
     uint8_t q_count; uint32_t q_tick; int16_t pwm[4]; uint8_t enable;
+    uint8_t tension, prev_tension; float iset; float integ_i[4]; int32_t delta[4];
     ...;
 } cs_ctl_t;
 typedef struct {

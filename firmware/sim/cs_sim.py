@@ -261,7 +261,7 @@ def paper_cable(i: int, **over) -> dict:
     attach = [(-b / 2, a / 2), (b / 2, a / 2), (-b / 2, -a / 2), (b / 2, -a / 2)]
     c = dict(index=i, anchor=anchors[i], attach=attach[i], cpm=PAPER["cpm"], kp=0.9, ki=0.01,
              levels=255, vmax=18.0, l_min=0.01, l_max=1.0, ferr_limit=1e6, i_limit=20.0,
-             r_sense=0.5, adc_vref=5.0, kpi=0.0, kii=0.0)
+             r_sense=0.5, adc_vref=5.0, kpi=0.0, kii=0.0, ke=0.0)
     c.update(over)
     return c
 

@@ -314,6 +314,10 @@ def simulate(
     reference: Annotated[str | None, typer.Option(
         "--reference", help="With --controller firmware: onboard (the core's own MOVE) or "
         "stream (the host's plan streamed as set points).")] = None,
+    plan_: Annotated[str | None, typer.Option(
+        "--plan", help="With --controller firmware --reference stream: the plan streamed, pi, "
+        "pi+ff (with feed-forward) or pi+ff+tension (and the redundant cable held by its "
+        "motor current).")] = None,
     as_json: JsonOpt = False,
 ) -> None:
     """Run a closed-loop simulation and write its time series, metrics and figures."""
@@ -323,13 +327,14 @@ def simulate(
     sc = load_scenario(scenario)
     if rig is not None:
         sc = scenario_from_dict(sc.to_dict(), rig=_load(rig), source=sc.source)
-    changes = {k: v for k, v in (("controller", controller), ("reference", reference))
-               if v is not None}
+    changes = {k: v for k, v in (("controller", controller), ("reference", reference),
+                                 ("plan", plan_)) if v is not None}
     if changes:
         try:
             sc = sc.with_(**changes)
         except InputError as exc:  # name the option, not the file's key
-            opt = "--reference" if "reference" in str(exc.field) else "--controller"
+            key = str(exc.field).rpartition(".")[2]
+            opt = f"--{key}" if key in ("reference", "plan") else "--controller"
             raise UsageError(f"{opt}: {exc}", opt) from None
     from .sim import simulate as run
 

@@ -22,7 +22,8 @@ import numpy as np
 
 from . import protocol as P
 
-__all__ = ["FirmwareCore", "FirmwareError", "config_from_params", "PARAMS_MAP", "available"]
+__all__ = ["FirmwareCore", "FirmwareError", "config_from_params", "stream_plan", "PARAMS_MAP",
+           "available"]
 
 try:  # the extension (C only, no imports of its own) is built by pip install (setup.py)
     _ext = importlib.import_module(f"{__package__}._fwcore")
@@ -37,17 +38,19 @@ else:
 PARAMS_MAP = {
     "l_init": "HOME: the core's own float32 IK at the homing pose",
     "cpm": "CONFIG_CABLE.cpm",
-    "cpr": "not sent: only the tension mode's speed estimate uses it (not in this firmware)",
+    "cpr": "CONFIG_CABLE.ke = Ke_out / cpr (V per count/s: the held current's direction)",
     "kp": "CONFIG_CABLE.kp = kp * levels / (cpm * vmax) (levels per count)",
     "ki": "CONFIG_CABLE.ki = ki * levels / (cpm * vmax * rate) (levels per count per tick)",
-    "kpi": "CONFIG_CABLE.kpi (tension mode, reserved)",
-    "kii": "CONFIG_CABLE.kii (tension mode, reserved)",
-    "kdi": "not sent: active damping is off (control.controller.ACTIVE_DAMPING = 0)",
+    "kpi": "CONFIG_CABLE.kpi (V/A; the core uses kpi * levels / vmax, levels per A)",
+    "kii": "CONFIG_CABLE.kii (V/(A*s); the core uses kii * dt * levels / vmax per tick)",
+    "kdi": "not sent: active damping is off (control.controller.ACTIVE_DAMPING = 0; "
+           "config_from_params refuses another value)",
     "dt": "CONFIG_RIG.rate_hz = 1 / dt",
     "vmax": "CONFIG_CABLE.vmax",
     "levels": "CONFIG_CABLE.levels",
-    "R": "not sent: tension-mode feed-forward (not in this firmware)",
-    "Ke_out": "not sent: tension-mode feed-forward (not in this firmware)",
+    "R": "not sent: the host streams the tension-held cable's feed-forward R iset + "
+         "Ke_out rate in STREAM_POINTS.ff (stream_plan)",
+    "Ke_out": "CONFIG_CABLE.ke = Ke_out / cpr; the tension-held cable's feed-forward as R",
 }
 
 
@@ -104,6 +107,8 @@ def config_from_params(rig, params, *, heartbeat_ms: int = 300, decimation: int 
     n = rig.n
     if n != P.CABLES:
         raise ValueError(f"the firmware drives {P.CABLES} cables, the rig has {n}")
+    if np.any(np.asarray(params.kdi) != 0):
+        raise ValueError("the firmware's current loop has no active damping (kdi must be 0)")
     rate = 1.0 / float(params.dt)
     cfg_rig = dict(rate_hz=rate, heartbeat_ms=heartbeat_ms, decimation=decimation,
                    stop_decel=stop_decel, jump_limit=jump_limit, cables=n, v_limit=v_limit,
@@ -117,8 +122,53 @@ def config_from_params(rig, params, *, heartbeat_ms: int = 300, decimation: int 
             kp=params.kp[i] * per_count, ki=params.ki[i] * per_count / rate,
             levels=int(round(params.levels[i])), vmax=params.vmax[i], l_min=l_range[0],
             l_max=l_range[1], ferr_limit=ferr_limit, i_limit=float(ilim[i]),
-            r_sense=r_sense, adc_vref=adc_vref, kpi=params.kpi[i], kii=params.kii[i]))
+            r_sense=r_sense, adc_vref=adc_vref, kpi=params.kpi[i], kii=params.kii[i],
+            ke=params.Ke_out[i] / params.cpr[i]))
     return {"rig": cfg_rig, "cables": cables}
+
+
+def stream_plan(tables, params) -> dict:
+    """What a host streams of a plan: set points, feed-forward and the tension-held cable,
+    one row per tick, in the firmware's units (the STREAM_POINTS fields of
+    :func:`cablescaffold.protocol.stream_fields`).
+
+    Parameters
+    ----------
+    tables : ReferenceTables
+        The controller's tables (``CordController(...).tables``), (K, n) each: ``length`` m,
+        ``voltage_ff`` V, ``current_ff`` A, ``rate`` rad/s, ``mode``.
+    params : ControllerParams
+        Its constants (``l_init`` m, ``cpm``, ``levels``, ``vmax`` V, ``R`` ohm, ``Ke_out``
+        V*s/rad).
+
+    Returns
+    -------
+    dict
+        ``c_ref`` (K, n) counts from home (``(l_init - length) * cpm``); ``ff`` (K, n) PWM
+        levels: ``voltage_ff`` for a position-held cable, ``R iset + Ke_out rate`` for the
+        tension-held one (the current loop's feed-forward, as control.controller's); ``tension``
+        (K,) int, 0 or the tension-held cable + 1; ``iset`` (K,) A, its current set point.
+
+    Raises
+    ------
+    ValueError
+        A row holds more than one cable by its current (the firmware holds one).
+    """
+    mode = np.asarray(tables.mode) != 0
+    held = mode.sum(axis=1)
+    if np.any(held > 1):
+        k = int(np.argmax(held > 1))
+        raise ValueError(f"row {k} holds {int(held[k])} cables by their current; the firmware "
+                         "holds one")
+    per_volt = np.asarray(params.levels, float) / np.asarray(params.vmax, float)
+    v_t = np.asarray(params.R) * tables.current_ff + np.asarray(params.Ke_out) * tables.rate
+    ff = np.where(mode, v_t, tables.voltage_ff) * per_volt
+    cable = np.argmax(mode, axis=1)
+    rows = np.arange(mode.shape[0])
+    tension = np.where(held > 0, cable + 1, 0)
+    iset = np.where(held > 0, tables.current_ff[rows, cable], 0.0)
+    c_ref = (np.asarray(params.l_init) - tables.length) * np.asarray(params.cpm)
+    return dict(c_ref=c_ref, ff=ff, tension=tension, iset=iset)
 
 
 def _set_struct(cdata, msg: P.Message, fields: dict) -> None:

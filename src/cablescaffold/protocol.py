@@ -80,9 +80,9 @@ __all__ = [
     "c_header",
 ]
 
-PROTOCOL_VERSION = 1
+PROTOCOL_VERSION = 2
 #: firmware version (major << 8 | minor) that this table describes
-FIRMWARE_VERSION = 0x0100
+FIRMWARE_VERSION = 0x0200
 START = 0xA5
 #: largest payload, bytes (the AVR's receive buffer holds one frame of 6 + 120 bytes)
 MAX_PAYLOAD = 120
@@ -110,7 +110,7 @@ ERRORS = {
     "QUEUE_FULL": 7,        # stream points do not fit the queue: nothing queued, retry
     "LATE": 8,              # stream start tick already past
     "NOT_CONTIGUOUS": 9,    # stream start tick is not the tick after the queue's last point
-    "NOT_SUPPORTED": 10,    # e.g. the tension mode (not in this firmware version)
+    "NOT_SUPPORTED": 10,    # a request this build does not carry out
     "CONFIG_INCOMPLETE": 11,  # COMMIT before CONFIG_RIG and every CONFIG_CABLE
     "CRC_MISMATCH": 12,     # ARM with a configuration CRC other than the active one
     "POSE_UNKNOWN": 13,     # MOVE after a streamed motion: HOME again
@@ -161,19 +161,38 @@ def cable_constants(config: dict) -> dict[str, np.ndarray]:
             "amps": np.array([c["adc_vref"] / 1023.0 / c["r_sense"] for c in cab])}
 
 
-def stream_fields(c_ref, first: int, i: int) -> dict:
+def stream_fields(c_ref, first: int, i: int, ff=None, tension=None, iset=None) -> dict:
     """The fields of the STREAM_POINTS frame that carries set points ``i`` .. ``i + STREAM_K
-    - 1`` of ``c_ref`` (shape (K, n), counts from home; row j for tick ``first + j``): fewer
-    at the end, with STREAM_FLAG_END on the frame that holds the last row; no feed-forward,
-    every cord position-held."""
+    - 1`` of a streamed plan (row j for tick ``first + j``): fewer at the end, with
+    STREAM_FLAG_END on the frame that holds the last row.
+
+    Parameters
+    ----------
+    c_ref : array_like, shape (K, n), counts from home
+    first, i : int
+        Tick of row 0; first row of this frame.
+    ff : array_like, shape (K, n), PWM levels, optional
+        Feed-forward (default none).
+    tension : array_like of int, shape (K,), optional
+        0: every cord position-held; c: cable c - 1 tension-held (default 0).
+    iset : array_like, shape (K,), A, optional
+        Current set point of the tension-held cable (default 0).
+    """
     c_ref = np.asarray(c_ref)
     total, n = c_ref.shape
     m = min(STREAM_K, total - i)
-    pts = np.zeros((STREAM_K, n))
-    pts[:m] = c_ref[i:i + m]
+    rows = slice(i, i + m)
+
+    def points(a, shape, dtype=float):
+        out = np.zeros(shape, dtype)
+        if a is not None:
+            out[:m] = np.asarray(a)[rows]
+        return out
+
     return dict(start_tick=first + i, count=m,
-                flags=STREAM_FLAG_END if i + m == total else 0, ref=pts.ravel(),
-                ff=np.zeros(STREAM_K * n), mode=[0] * STREAM_K)
+                flags=STREAM_FLAG_END if i + m == total else 0,
+                ref=points(c_ref, (STREAM_K, n)).ravel(), ff=points(ff, (STREAM_K, n)).ravel(),
+                tension=points(tension, STREAM_K, np.int64), iset=points(iset, STREAM_K))
 
 
 def adc_counts(currents, r_sense=R_SENSE, vref=ADC_VREF) -> np.ndarray:
@@ -291,8 +310,10 @@ MESSAGES: tuple[Message, ...] = (
         F("i_limit", "f32", 1, 0.01, 100.0, "A", "over-current limit"),
         F("r_sense", "f32", 1, 1e-4, 100.0, "ohm", "current-sense resistance"),
         F("adc_vref", "f32", 1, 0.5, 10.0, "V", "ADC reference (full scale 1023)"),
-        F("kpi", "f32", 1, 0.0, 1e4, "V/A", "current-loop gain (tension mode, reserved)"),
-        F("kii", "f32", 1, 0.0, 1e6, "V/(A*s)", "current-loop integral gain (reserved)"),
+        F("kpi", "f32", 1, 0.0, 1e4, "V/A", "current-loop gain (tension-held cable)"),
+        F("kii", "f32", 1, 0.0, 1e6, "V/(A*s)", "current-loop integral gain"),
+        F("ke", "f32", 1, 0.0, 1e3, "V*s/count",
+          "back-EMF per encoder count per second (the held current's direction)"),
     ), "One cable's configuration (staged). ACK."),
     Message(0x12, "CONFIG_COMMIT", "h2m", (),
             "Validate the staged configuration and activate it (DISARMED only); ACK with its "
@@ -323,7 +344,11 @@ MESSAGES: tuple[Message, ...] = (
         F("ref", "f32", _K * _N, -1e7, 1e7, "counts",
           "set points: point j cable i at j*4+i, counts from home ((l_home - l) * cpm)"),
         F("ff", "f32", _K * _N, -32767.0, 32767.0, "levels", "feed-forward per point"),
-        F("mode", "u8", _K, 0, 0, "1", "bit i: cable i tension-held (not supported: 0)"),
+        F("tension", "u8", _K, 0, _N, "1",
+          "per point: 0 every cord position-held; c: cable c - 1 tension-held (current loop)"),
+        F("iset", "f32", _K, -100.0, 100.0, "A",
+          "per point: current set point of the tension-held cable (its ff holds R iset + "
+          "Ke N rate)"),
     ), "Timed cord set points, one per tick from start_tick (ARMED or streaming). ACK."),
     Message(0x25, "STOP", "h2m", (), "Category-1 stop (controlled ramp). ACK."),
     Message(0x26, "ESTOP", "h2m", (), "Category-0 stop: PWM off, FAULT (any state). ACK."),

@@ -145,6 +145,7 @@ class RunJob:
     cfg: dict
     crc: int
     ref: object
+    stream: dict | None               # what a stream run streams (realtime.run.stream_of)
     verdict: object
     mode: str
     out: Path
@@ -587,7 +588,7 @@ class RigConsole:
         """Plan and check a scenario (and the move to its start); run it in a thread."""
         from ..errors import ScenarioError
         from ..model.workspace import check_motion
-        from ..realtime.run import rig_config
+        from ..realtime.run import rig_config, stream_of
         from ..sim.scenario import load_scenario, scenario_from_dict
 
         self._not_running("run")
@@ -615,7 +616,7 @@ class RigConsole:
             self._refuse(f"run: scenario '{sc.name}' is a {sc.trajectory_spec.get('type')} "
                          "motion: only a trapezoid runs on board; choose stream", "mode")
         sc = sc.with_(controller="firmware", reference=mode)
-        cfg, crc, _, ref = rig_config(sc, heartbeat_ms=self.heartbeat_ms)
+        cfg, crc, ctrl, ref = rig_config(sc, heartbeat_ms=self.heartbeat_ms)
         verdict = check_motion(self.rig, ref.t, ref.pose, ref.acceleration)
         if not verdict.ok:
             self._refuse(verdict.message(f"run '{sc.name}' refused"), "scenario")
@@ -640,7 +641,8 @@ class RigConsole:
         stamp = time.strftime("%Y%m%d-%H%M%S")
         safe = "".join(c if c.isalnum() or c in "-_" else "_" for c in sc.name)[:40]
         rid = f"{stamp}-{len(self.runs) + 1}-{safe}"
-        job = RunJob(id=rid, name=sc.name, sc=sc, cfg=cfg, crc=crc, ref=ref, verdict=verdict,
+        job = RunJob(id=rid, name=sc.name, sc=sc, cfg=cfg, crc=crc, ref=ref,
+                     stream=stream_of(ctrl) if mode == "stream" else None, verdict=verdict,
                      mode=mode, out=self.runs_dir / rid, to_start=to_start)
         with self._locked("run"):
             self.job = job
@@ -735,7 +737,7 @@ class RigConsole:
             def progress(f):
                 job.progress = f
 
-            follow_motion(s, sc, ref, self.cpm, job.mode, cap, K, motion, progress)
+            follow_motion(s, sc, ref, job.stream, job.mode, cap, K, motion, progress)
             status, message, tick0 = motion.status, motion.message, motion.tick0
             if status == "ok":
                 s.wait_state(("ARMED",), 5.0)

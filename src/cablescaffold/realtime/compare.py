@@ -131,7 +131,7 @@ def as_measured(sim, sc, cfg, ref=None):
     if ref is None:
         from ..control import plan
 
-        ref = plan(sc.rig, sc.trajectory, sc.rate, duration=sc.duration, controller="pi",
+        ref = plan(sc.rig, sc.trajectory, sc.rate, duration=sc.duration, controller=sc.plan,
                    tension_set=sc.tension_set, pretension=sc.pretension)
     k = np.rint(sim.t * sc.rate).astype(np.int64)
     cab = sorted(cfg["cables"], key=lambda c: int(c["index"]))

@@ -49,7 +49,7 @@ def tension_up(s: Session, cfg: dict, crc: int, pose, speed: float = 0.002,
             ramp = np.repeat(start[None, :], K, axis=0)
             ramp[:, i] += np.arange(1, K + 1) * speed / rate * cpm[i]
             first = int(latest["tick"]) + max(8, int(0.1 * s.ticks_per_second()))
-            st = Streamer(s, ramp, first)
+            st = Streamer(s, {"c_ref": ramp}, first)
             base: list[float] = []
             result, cur = "travel limit (not taut)", 0.0
             last = -1

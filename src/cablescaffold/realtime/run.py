@@ -86,26 +86,39 @@ def rig_config(sc, *, heartbeat_ms: int = DEFAULT_HEARTBEAT_MS,
     -------
     config, crc, ctrl, ref
         :func:`~cablescaffold.firmware_host.config_from_params`'s dict, its CRC-32, the
-        cord controller (its parameter pack) and the plan (``"pi"``: lengths only).
+        cord controller (its parameter pack, with the firmware's whole PWM levels) and the
+        plan of ``sc.plan`` (``"pi"``: lengths only; ``"pi+ff"``, ``"pi+ff+tension"``: with
+        their feed-forward and tension-held cable, streamed by :func:`stream_of`).
     """
     from ..control import CordController, plan
     from ..firmware_host import config_from_params
 
     rig = sc.rig
-    ref = plan(rig, sc.trajectory, sc.rate, duration=sc.duration, controller="pi",
+    ref = plan(rig, sc.trajectory, sc.rate, duration=sc.duration, controller=sc.plan,
                tension_set=sc.tension_set, pretension=sc.pretension)
     ctrl = CordController(rig, ref, sc.rate, sc.kp, sc.ki, sc.gain_units,
                           pwm_levels=None if sc.pwm else 0)
     params = ctrl.params
     if not sc.pwm:  # the firmware's bridges always take whole PWM levels
         params = params._replace(levels=np.asarray(rig.pwm_resolution, float))
+        ctrl.params = params
     cfg = config_from_params(rig, params, heartbeat_ms=int(heartbeat_ms),
                              decimation=int(decimation), ferr_limit=float(ferr_limit))
     return cfg, P.config_crc(cfg["rig"], cfg["cables"]), ctrl, ref
 
 
+def stream_of(ctrl) -> dict:
+    """What a run streams (mode ``"stream"``): the plan of :func:`rig_config`'s controller as
+    :func:`~cablescaffold.firmware_host.stream_plan` gives it (set points in counts from
+    home, feed-forward levels, the tension-held cable)."""
+    from ..firmware_host import stream_plan
+
+    return stream_plan(ctrl.tables, ctrl.params)
+
+
 class Streamer:
-    """Streams cord set points (counts from home), one per tick from ``first``.
+    """Streams cord set points (counts from home, with their feed-forward and tension-held
+    cable: :func:`stream_of`), one per tick from ``first``.
 
     Call :meth:`pump` often (at least every few ticks); it keeps the firmware's queue
     filled, at most :data:`~.session.WINDOW` frames in flight, resends a frame that got no
@@ -113,11 +126,11 @@ class Streamer:
     checks the queue's end against the telemetry when nothing is in flight.
     """
 
-    def __init__(self, session: Session, c_ref: np.ndarray, first: int):
+    def __init__(self, session: Session, stream: dict, first: int):
         self.s = session
-        self.c_ref = np.asarray(c_ref, float)
+        self.stream = stream
         self.first = int(first)
-        self.total = self.c_ref.shape[0]
+        self.total = np.shape(stream["c_ref"])[0]
         self.acked = 0       # points the firmware has queued (in order)
         self.next = 0        # next point to send
         self.inflight: list = []  # (start index, count, Pending)
@@ -129,7 +142,7 @@ class Streamer:
         return self.acked >= self.total
 
     def _frame(self, i: int) -> dict:
-        return P.stream_fields(self.c_ref, self.first, i)
+        return P.stream_fields(first=self.first, i=i, **self.stream)
 
     def _consumed(self, latest) -> int:
         return 0 if latest is None else max(0, int(latest["tick"]) + 1 - self.first)
@@ -365,7 +378,7 @@ class Motion:
         self.status, self.message, self.tick0, self.streamer = "ok", "", None, None
 
 
-def follow_motion(sess: Session, sc, ref, cpm, mode: str, frames, K: int, motion: Motion,
+def follow_motion(sess: Session, sc, ref, stream, mode: str, frames, K: int, motion: Motion,
                   progress=None, every: int = 1) -> Motion:
     """Start the armed rig's motion and follow its telemetry to the end, a fault or a stop:
     the one run loop (the command line's ``run`` and the console's runs).
@@ -376,9 +389,9 @@ def follow_motion(sess: Session, sc, ref, cpm, mode: str, frames, K: int, motion
         Connected, configured, homed and armed.
     sc : Scenario
     ref : Reference
-        The plan (its ``encoder_lengths`` are streamed as counts in mode ``"stream"``).
-    cpm : ndarray, shape (n,), 1/m
-        Counts per metre of the rig's configuration.
+        The plan.
+    stream : dict or None
+        What mode ``"stream"`` streams (:func:`stream_of`); unused on board.
     mode : {"onboard", "stream"}
     frames : list
         The telemetry captured so far, ``(time, frame)`` pairs, newest last (to place the
@@ -401,11 +414,10 @@ def follow_motion(sess: Session, sc, ref, cpm, mode: str, frames, K: int, motion
         sess.move(spec["goal"], spec["v_max"], spec["a_max"], spec.get("omega_max") or 0.0,
                   spec.get("alpha_max") or 0.0)
     else:
-        c_ref = (ref.lengths[0] - ref.encoder_lengths) * cpm
         now = int(sess.telemetry.latest["tick"])
         tps = sess.telemetry.ticks_per_second() or 1.0 / float(ref.t[1] - ref.t[0])
         motion.tick0 = now + max(16, math.ceil(0.15 * tps))
-        motion.streamer = Streamer(sess, c_ref, motion.tick0)
+        motion.streamer = Streamer(sess, stream, motion.tick0)
     last_tick = -1
     moving_seen = False
     streamer = motion.streamer
@@ -556,10 +568,10 @@ def run_scenario(scenario, port: str, out, mode: str = "onboard", home=None,
             raise RunError(f"the rig is {STATE_NAMES[first_tlm['state']]}, not ready to move",
                            "--port")
         say(f"armed; {mode} motion of '{sc.name}' ({sc.duration:.2f} s)")
-        cpm = P.cable_constants(cfg)["cpm"]
         # wake every few milliseconds of wall time (not every tick)
         every = max(1, int(PACE * sess.ticks_per_second()))
-        follow_motion(sess, sc, ref, cpm, mode, sess.telemetry.frames, K, motion, progress,
+        follow_motion(sess, sc, ref, stream_of(ctrl) if mode == "stream" else None, mode,
+                      sess.telemetry.frames, K, motion, progress,
                       every)
         status, message, tick0 = motion.status, motion.message, motion.tick0
     except KeyboardInterrupt:

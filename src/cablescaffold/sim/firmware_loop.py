@@ -24,7 +24,7 @@ import numpy as np
 
 from .. import protocol as P
 from ..errors import InputError
-from ..firmware_host import FirmwareCore, config_from_params
+from ..firmware_host import FirmwareCore, config_from_params, stream_plan
 from ..packs import STATE
 from .integrator import Plant
 from .plant import derivative
@@ -70,12 +70,13 @@ class _Host:
                                        f"({fr.fields})", "controller.type")
 
 
-def _stream_more(host: _Host, c_ref: np.ndarray, first: int, sent: int) -> int:
-    """Send the next STREAM_K set points (one STREAM_POINTS frame) of ``c_ref`` (rows from
-    tick ``first``); returns the number of rows sent so far."""
-    if sent >= c_ref.shape[0]:
+def _stream_more(host: _Host, plan: dict, first: int, sent: int) -> int:
+    """Send the next STREAM_K set points (one STREAM_POINTS frame) of ``plan``
+    (:func:`~cablescaffold.firmware_host.stream_plan`, rows from tick ``first``); returns the
+    number of rows sent so far."""
+    if sent >= plan["c_ref"].shape[0]:
         return sent
-    fields = P.stream_fields(c_ref, first, sent)
+    fields = P.stream_fields(first=first, i=sent, **plan)
     host.send("STREAM_POINTS", **fields)
     return sent + fields["count"]
 
@@ -90,7 +91,7 @@ def run_firmware(sc, ref, ctrl, X, l0z, K: int, sub: int, h: float, noise: np.nd
     sc : Scenario
         With ``controller = "firmware"`` (``sc.reference``: ``"onboard"`` or ``"stream"``).
     ref : Reference
-        The plan (of ``"pi"``: lengths, no feed-forward).
+        The plan (of ``sc.plan``; the on-board MOVE: ``"pi"``).
     ctrl : CordController
         Its :class:`~cablescaffold.packs.ControllerParams` configure the core.
     X : ndarray, shape (6 + 3 n,)
@@ -143,12 +144,14 @@ def run_firmware(sc, ref, ctrl, X, l0z, K: int, sub: int, h: float, noise: np.nd
     stream = sc.reference == "stream"
     sent = 0
     if stream:
-        c_ref = (ref.lengths[0] - ref.encoder_lengths) * ctrl.params.cpm  # (K + 1, n) counts
+        # the plan as the host streams it: counts from home, feed-forward levels, the
+        # tension-held cable (sc.plan)
+        splan = stream_plan(ctrl.tables, params)
         # the core takes one request per tick (its mailbox): fill the queue a few ticks
         # ahead of period 0, holding the platform meanwhile (the plant does not move)
         first = core.tick_count + STREAM_LEAD
         while core.tick_count < first:
-            sent = _stream_more(host, c_ref, first, sent)
+            sent = _stream_more(host, splan, first, sent)
             core.tick(zero)
             core.poll()
             host.drain(0.0)
@@ -175,7 +178,7 @@ def run_firmware(sc, ref, ctrl, X, l0z, K: int, sub: int, h: float, noise: np.nd
             break
         before = sent
         if stream and core.core.ctl.q_count <= P.QUEUE_POINTS - P.STREAM_K:
-            sent = _stream_more(host, c_ref, first, sent)
+            sent = _stream_more(host, splan, first, sent)
         if k % beat == 0 and sent == before:  # any frame is a heartbeat; one per tick
             host.send("HEARTBEAT")
         adc = P.adc_counts(S.current + noise[min(k, noise.shape[0] - 1)], r_sense, vref)
@@ -184,7 +187,10 @@ def run_firmware(sc, ref, ctrl, X, l0z, K: int, sub: int, h: float, noise: np.nd
         host.drain(k * dt)
         state = core.state
         if state == "FAULT":
-            raise FirmwareRunError(f"firmware: fault latched at t = {k * dt:.3f} s "
+            ctl = core.core.ctl
+            cable = "" if ctl.fault_cable == 255 else f" on cable {ctl.fault_cable + 1}"
+            raise FirmwareRunError(f"firmware: fault {P.FAULT_NAMES.get(ctl.fault, ctl.fault)}"
+                                   f"{cable} latched at t = {k * dt:.3f} s "
                                    f"(status {core.counters()})", "controller.type")
         duty = pwm.astype(float) / levels if enable else np.zeros(n)
         log_duty[:, k] = duty

@@ -74,9 +74,9 @@ def simulate(scenario="paper-sim", force: bool = False, progress=None,
     rig = sc.rig
     n = rig.n
     stage("load")
-    firmware = sc.controller == "firmware"  # the firmware core follows the plain PI's plan
+    firmware = sc.controller == "firmware"  # the firmware core follows the plan sc.plan names
     ref = plan(rig, sc.trajectory, sc.rate, duration=sc.duration,
-               controller="pi" if firmware else sc.controller, tension_set=sc.tension_set,
+               controller=sc.plan if firmware else sc.controller, tension_set=sc.tension_set,
                pretension=sc.pretension)
     stage("plan")
     verdict = check_motion(rig, ref.t, ref.pose, ref.acceleration)

@@ -19,6 +19,7 @@ File format (SI units)::
     [controller]
     type = "pi"                    # pi | pi+ff | pi+ff+tension | firmware
     reference = "onboard"          # firmware only: onboard (MOVE, trapezoids) | stream
+    plan = "pi"                    # firmware only: the plan streamed (pi | pi+ff | pi+ff+tension)
     kp = 2000.0
     ki = 500.0
     gain_units = "N*m/m"           # V/m | N*m/m | pwm/count
@@ -142,7 +143,8 @@ class Param:
 
 # Controllers a scenario can name: the numba cord controllers (control.CONTROLLERS) and
 # "firmware", the host build of the firmware core in the loop (sim/firmware_loop.py), which
-# follows the plan of "pi" (no feed-forward) and takes the same gains.
+# follows the plan of controller.plan ("pi" unless told: no feed-forward; "pi+ff" and
+# "pi+ff+tension" streamed with their feed-forward and tension-held cable) with the same gains.
 SCENARIO_CONTROLLERS = (*CONTROLLERS, "firmware")
 # Where the firmware's reference comes from: its own trapezoid and IK (a MOVE, as the paper's
 # Arduino does) or the host's plan streamed as cord set points.
@@ -161,6 +163,9 @@ PARAMS: dict[str, Param] = {
     "reference": Param("controller", "reference", "str", "onboard", check="choice",
                        choices=FIRMWARE_REFERENCES,
                        doc="firmware: the core's own MOVE (trapezoids) or streamed set points"),
+    "plan": Param("controller", "plan", "str", "pi", check="choice", choices=CONTROLLERS,
+                  doc="firmware: the numba controller whose plan the host streams (its "
+                      "feed-forward and tension-held cable)"),
     "kp": Param("controller", "kp", "float", 2000.0, "", "nonneg",
                 doc="proportional gain, in gain_units"),
     "ki": Param("controller", "ki", "float", 500.0, "", "nonneg",
@@ -214,6 +219,7 @@ class Scenario:
     trajectory_spec: dict
     controller: str = _default("controller")
     reference: str = _default("reference")
+    plan: str = _default("plan")
     kp: float = _default("kp")
     ki: float = _default("ki")
     gain_units: str = _default("gain_units")
@@ -446,6 +452,10 @@ def _check_firmware(sc: Scenario) -> None:
         raise ScenarioError(f"controller.type: the firmware drives {CABLES} cables, the rig "
                             f"has {sc.rig.n}", "controller.type")
     kind = sc.trajectory_spec.get("type") if isinstance(sc.trajectory_spec, dict) else None
+    if sc.reference == "onboard" and sc.plan != "pi":
+        raise ScenarioError(f"controller.plan: the firmware's own MOVE has no feed-forward; "
+                            f"plan = \"{sc.plan}\" needs reference = \"stream\"",
+                            "controller.plan")
     if sc.reference == "onboard" and kind != "trapezoid":
         raise ScenarioError(f"controller.reference: the firmware's own MOVE is a trapezoid; a "
                             f"{kind} trajectory needs reference = \"stream\"",
@@ -472,6 +482,9 @@ def check_run(sc: Scenario) -> None:
     rate, step, duration = sc.rate, sc.step, sc.duration
     if sc.controller == "firmware":
         _check_firmware(sc)
+    elif sc.plan != "pi":
+        raise ScenarioError(f"controller.plan: only for type = \"firmware\" (the plan of "
+                            f"type = \"{sc.controller}\" is its own)", "controller.plan")
     t_top = float(np.min(sc.rig.t_max))
     for name, v in (("plant.pretension", sc.pretension), ("controller.tension_set",
                                                           sc.tension_set)):
