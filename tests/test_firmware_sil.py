@@ -151,3 +151,21 @@ def test_stream_plan_holds_one_cable_by_its_current():
     two = t._replace(mode=np.ones_like(t.mode))
     with pytest.raises(ValueError, match="holds 4 cables by their current"):
         stream_plan(two, p)
+
+
+def test_a_run_streams_the_scenarios_plan():
+    """On the rig (realtime.run): rig_config plans controller.plan, and stream_of gives the
+    stream its feed-forward and tension-held cable; the on-board MOVE refuses such a plan."""
+    from cablescaffold.realtime.run import rig_config, stream_of
+
+    sc = load_scenario("paper-test1").with_(controller="firmware", reference="stream",
+                                            plan="pi+ff+tension")
+    cfg, crc, ctrl, ref = rig_config(sc)
+    st = stream_of(ctrl)
+    assert st["c_ref"].shape == ref.encoder_lengths.shape
+    assert np.all(st["tension"] > 0) and np.any(st["ff"] != 0)
+    assert all(c["ke"] > 0 for c in cfg["cables"])
+    plain = stream_of(rig_config(sc.with_(plan="pi"))[2])
+    assert np.all(plain["tension"] == 0) and np.all(plain["ff"] == 0)
+    with pytest.raises(ScenarioError, match="needs reference = \"stream\""):
+        sc.with_(reference="onboard")

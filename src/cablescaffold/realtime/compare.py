@@ -139,7 +139,10 @@ def as_measured(sim, sc, cfg, ref=None):
     levels = np.array([c["levels"] for c in cab], float)
     per_amp = np.array([1023.0 * c["r_sense"] / c["adc_vref"] for c in cab])
     counts = sim.counts - sim.counts[0]
-    refc = (sim.lengths_ref[0] - sim.lengths_ref) * cpm
+    # the firmware's reference is the plan's encoder lengths (the geometric ones but for the
+    # stretch a feed-forward plan compensates), in counts from home
+    enc = ref.encoder_lengths[np.minimum(k, len(ref.encoder_lengths) - 1)]
+    refc = (ref.lengths[0] - enc) * cpm
     pwm = np.rint(sim.voltage / np.array([c["vmax"] for c in cab]) * levels)
     adc = np.clip(np.rint(np.abs(sim.current) * per_amp), 0, 1023)
     return measured_result(sc, ref, cfg, k, counts, refc, pwm, adc, ref.pose[0], sim.status)
