@@ -402,6 +402,34 @@ def test_control_rate_follows_the_configuration(elf, rate, ocr, decimation):
     assert r.resets == []
 
 
+def test_status_reports_the_longest_control_tick(elf):
+    """STATUS_REPLY.tick_peak_us is the longest tick, nested interrupts included, as timer 1
+    counts it from the compare match to the read before the handler's epilogue: the
+    harness's longest tick (from the vector's entry to its return) plus the entry's latency
+    (an interrupt or interrupts-off section in progress at the match: under 15 us here) less
+    the epilogue (register restores and reti: about 6 us), in 0.5 us steps."""
+    rig = S.paper_rig(rate_hz=1000.0, decimation=4)
+    s = S.ProtoScript()
+    t = s.configure(0.002, rig=rig)
+    s.frame(t + 0.002, "HOME", x=0.30, y=0.35, theta=0.0)
+    s.frame(t + 0.004, "ARM", config_crc=S.config_crc(rig))
+    s.frame(t + 0.006, "MOVE", x=0.40, y=0.35, theta=0.1, v_max=0.05, a_max=0.5,
+            omega_max=0.2, alpha_max=2.0)
+    s.heartbeats(t + 0.01, t + 0.2, every=0.01)
+    s.frame(t + 0.2, "STATUS")
+    s.end(t + 0.21)
+    r = S.run(elf, s, runs=17)
+    st = last(r, "STATUS_REPLY")
+    assert P.STATE_NAMES[st["state"]] == "MOVING"
+    runs = [[int(v) for v in ln.split()[1:]] for ln in r.lines if ln.startswith("run ")]
+    # the ticks the layer had reported by the STATUS (ticks of the 1 kHz rate: after the
+    # configuration, which restarts the window)
+    incl = [i for entry, i, _ in runs if T(t + 0.001) < entry < T(t + 0.199)]
+    peak = max(incl) / 16.0
+    assert peak - 8.0 <= st["tick_peak_us"] <= peak + 15.0, (st["tick_peak_us"], peak)
+    assert 300 < st["tick_peak_us"] < 1000  # a MOVE at 1 kHz: a large share of the period
+
+
 # ---- the layer alone, on the stub core ---------------------------------------------------------
 
 

@@ -852,10 +852,10 @@ def test_layer_status_and_rate_accessor():
     assert r.core.rate_hz == int(round(r.cfg["rig"]["rate_hz"]))
     assert FirmwareCore().rate_hz == 0  # nothing committed
     r.core.set_layer_status(reset_cause=8, uart_overruns=3, uart_framing=2, uart_rx_full=1,
-                            tick_late=7)
+                            tick_late=7, tick_peak_us=812)
     st = r.send("STATUS").fields
     assert (st["reset_cause"], st["uart_overruns"], st["uart_framing"], st["uart_rx_full"],
-            st["tick_late"]) == (8, 3, 2, 1, 7)
+            st["tick_late"], st["tick_peak_us"]) == (8, 3, 2, 1, 7, 812)
     c = r.core.counters()
     assert c["tick_late"] == 7 and c["move_underruns"] == 0
 

@@ -107,6 +107,7 @@ def test_run_matches_simulate(virtual, tmp_path, simulated, mode):
     m = json.loads((out / "metrics.json").read_text())
     assert m["run_status"] == "ok" and m["telemetry"]["lost"] == 0
     assert m["telemetry"]["missing_in_run"] == 0
+    assert m["firmware_status"]["tick_peak_share"] is None  # the host build measures none
     assert "estimated" in m["estimated"]["x, y, theta"]
     header = (out / "timeseries.csv").read_text().splitlines()[0].split(",")
     sim_res, sim_meas = simulated[mode]

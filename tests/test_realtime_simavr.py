@@ -193,6 +193,9 @@ def test_run_in_simavr_matches_simulate(fil_rig, tmp_path, simulated, mode, spee
     m = json.loads((out / "metrics.json").read_text())
     assert m["run_status"] == "ok" and m["telemetry"]["lost"] == 0
     assert m["telemetry"]["missing_in_run"] == 0
+    # the AVR layer measures its ticks: the paper's 200 Hz MOVE uses a small share
+    fw = m["firmware_status"]
+    assert fw["tick_late"] == 0 and 0.02 < fw["tick_peak_share"] < 0.5, fw
     sim_res, sim_meas = simulated[mode]
     for k in ("l1", "l2", "l3", "l4", "x", "y"):
         assert m["rms_error"][k] == pytest.approx(sim_meas["rms_error"][k], rel=RTOL), k

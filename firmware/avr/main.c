@@ -10,7 +10,10 @@
  * snapshots the encoder counts and errors in one short interrupts-off section, extends the
  * counts to 32 bits, reads the ADC results, calls cs_core_tick and applies the outputs
  * (enable = 0: all PWM pins low). A tick still running at the next compare match is counted in
- * cs_tick_late, and the next one starts as soon as this one ends.
+ * cs_tick_late, and the next one starts as soon as this one ends. Each tick's length, from the
+ * compare match to its end with the interrupts nested in it, is timer 1's count at its end;
+ * the longest of the last 1 to 2 s goes to STATUS_REPLY.tick_peak_us (the CPU margin at the
+ * control rate, on the rig itself).
  *
  * Main loop: sleep (idle) until an interrupt gives it work; drain the RX ring into cs_core_rx,
  * report the layer's counters (cs_core_set_layer_status, once per tick), cs_core_poll (which
@@ -59,6 +62,12 @@ uint8_t cs_reset_cause __attribute__((section(".noinit")));
 
 volatile uint16_t cs_ticks;     /* control ticks since boot (wraps) */
 volatile uint16_t cs_tick_late; /* ticks that started a period or more late */
+/* The longest tick (timer 1 counts from the compare match to the tick's end) of this window
+ * of about a second and of the one before: STATUS_REPLY.tick_peak_us. */
+volatile uint16_t cs_tick_peak[2];
+static uint16_t peak_left;      /* ticks left in this window (control tick only) */
+static uint16_t tick_hz;        /* the control rate timer 1 runs at */
+static uint8_t tick_slow;       /* timer 1 at clk/64 (4 us a count), else clk/8 (0.5 us) */
 
 static int32_t enc_count[CS_FW_CABLES]; /* 32-bit counts, touched by the control tick only */
 static uint16_t enc_last[CS_FW_CABLES];
@@ -131,15 +140,27 @@ ISR(TIMER1_COMPA_vect, ISR_NOBLOCK)
     cs_ticks++;
     hal_wake = 1;
     cli();
-    if (TIFR1 & _BV(OCF1A))
-        cs_tick_late++;
+    {
+        uint16_t took = TCNT1; /* counts since the compare match (CTC cleared the counter) */
+        if (TIFR1 & _BV(OCF1A)) {
+            cs_tick_late++;
+            took = (uint16_t)(took + OCR1A + 1u); /* a whole period more (one at most: a
+                                                      late tick runs the next at once) */
+        }
+        if (--peak_left == 0u) {
+            peak_left = tick_hz;
+            cs_tick_peak[1] = cs_tick_peak[0];
+            cs_tick_peak[0] = 0;
+        }
+        if (took > cs_tick_peak[0])
+            cs_tick_peak[0] = took;
+    }
     TIMSK1 = _BV(OCIE1A);
     CS_TP_PORT &= (uint8_t)~_BV(CS_TP_TICK);
 }
 
 /* Timer 1 in CTC mode at hz: clk/8 (2 MHz) from 31 Hz up, clk/64 below; exact for every
  * rate that divides the timer clock (200, 250, 400, 500, 1000, 2000 Hz, ...). */
-static uint16_t tick_hz;
 
 static void tick_set_hz(uint16_t hz)
 {
@@ -153,6 +174,9 @@ static void tick_set_hz(uint16_t hz)
     top = (clk + hz / 2u) / hz - 1u;
     __asm__ __volatile__("" : : "r"(top)); /* the division done before cli, not inside */
     cli();
+    tick_slow = (uint8_t)(hz < 31u);
+    peak_left = hz;
+    cs_tick_peak[0] = cs_tick_peak[1] = 0;
     TCCR1B = _BV(WGM12) | cs; /* CTC on OCR1A */
     OCR1A = (uint16_t)top;
     if (TCNT1 > OCR1A)
@@ -171,6 +195,8 @@ static void tick_init(void)
     TIMSK1 = _BV(OCIE1A);
     TCCR1B = _BV(WGM12) | _BV(CS11); /* CTC on OCR1A, clk/8 = 2 MHz */
     tick_hz = CS_TICK_HZ;
+    tick_slow = 0;
+    peak_left = CS_TICK_HZ;
 }
 
 /* The layer's counters, for the core's STATUS_REPLY (16-bit values written by interrupts:
@@ -186,9 +212,13 @@ static uint16_t read16(volatile uint16_t *p)
 
 static void report_layer_status(void)
 {
+    uint16_t a = read16(&cs_tick_peak[0]), b = read16(&cs_tick_peak[1]);
+    uint16_t peak = a > b ? a : b;
+    uint16_t us = tick_slow ? (peak > 0x3FFFu ? 0xFFFFu : (uint16_t)(peak * 4u))
+                            : (uint16_t)(peak / 2u);
     cs_core_set_layer_status(&core, cs_reset_cause, read16(&hal_uart_rx_overrun),
                              read16(&hal_uart_frame_err), read16(&hal_uart_rx_overflow),
-                             read16(&cs_tick_late));
+                             read16(&cs_tick_late), us);
 }
 
 int main(void)

@@ -178,7 +178,7 @@ uint16_t cs_core_rate_hz(const cs_core_t *c)
 
 void cs_core_set_layer_status(cs_core_t *c, uint8_t reset_cause, uint32_t uart_overruns,
                               uint32_t uart_framing, uint32_t uart_rx_full,
-                              uint32_t tick_late)
+                              uint32_t tick_late, uint16_t tick_peak_us)
 {
     (void)c;
     (void)reset_cause;
@@ -186,4 +186,5 @@ void cs_core_set_layer_status(cs_core_t *c, uint8_t reset_cause, uint32_t uart_o
     (void)uart_framing;
     (void)uart_rx_full;
     (void)tick_late;
+    (void)tick_peak_us;
 }

@@ -182,6 +182,7 @@ static void send_status(cs_core_t *c, uint8_t seq, const cs_snapshot_t *s)
     m.uart_framing = c->layer.uart_framing;
     m.uart_rx_full = c->layer.uart_rx_full;
     m.tick_late = c->layer.tick_late;
+    m.tick_peak_us = c->layer.tick_peak_us;
     cs_encode_status_reply(p, &m);
     reply(c, CS_MSG_STATUS_REPLY, seq, p, CS_LEN_STATUS_REPLY);
 }
@@ -489,13 +490,14 @@ uint16_t cs_core_rate_hz(const cs_core_t *c)
 
 void cs_core_set_layer_status(cs_core_t *c, uint8_t reset_cause, uint32_t uart_overruns,
                               uint32_t uart_framing, uint32_t uart_rx_full,
-                              uint32_t tick_late)
+                              uint32_t tick_late, uint16_t tick_peak_us)
 {
     c->layer.reset_cause = reset_cause;
     c->layer.uart_overruns = uart_overruns;
     c->layer.uart_framing = uart_framing;
     c->layer.uart_rx_full = uart_rx_full;
     c->layer.tick_late = tick_late;
+    c->layer.tick_peak_us = tick_peak_us;
 }
 
 uint32_t cs_config_crc(const cs_config_t *cfg)

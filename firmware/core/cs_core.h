@@ -71,6 +71,6 @@ uint16_t cs_core_rate_hz(const cs_core_t *core);
  * control ticks. Main loop, any time (e.g. before cs_core_poll). */
 void cs_core_set_layer_status(cs_core_t *core, uint8_t reset_cause, uint32_t uart_overruns,
                               uint32_t uart_framing, uint32_t uart_rx_full,
-                              uint32_t tick_late);
+                              uint32_t tick_late, uint16_t tick_peak_us);
 
 #endif /* CS_CORE_H */

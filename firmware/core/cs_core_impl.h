@@ -110,6 +110,7 @@ typedef struct {
 /* the hardware layer's own counters, as it last reported them (cs_core_set_layer_status) */
 typedef struct {
     uint32_t uart_overruns, uart_framing, uart_rx_full, tick_late;
+    uint16_t tick_peak_us;
     uint8_t reset_cause;
 } cs_layer_t;
 

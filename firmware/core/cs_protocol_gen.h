@@ -91,7 +91,7 @@
 #define CS_MSG_IDENTIFY_REPLY 0x81u
 #define CS_LEN_IDENTIFY_REPLY 21u
 #define CS_MSG_STATUS_REPLY 0x82u
-#define CS_LEN_STATUS_REPLY 89u
+#define CS_LEN_STATUS_REPLY 91u
 #define CS_MSG_ERROR 0x83u
 #define CS_LEN_ERROR 5u
 #define CS_MSG_TELEMETRY 0x84u
@@ -271,6 +271,7 @@ typedef struct { /* STATUS_REPLY (0x82) */
     uint32_t uart_framing; /* 1 bytes received with a framing error (layer) */
     uint32_t uart_rx_full; /* 1 bytes dropped: the layer's receive ring was full */
     uint32_t tick_late; /* 1 control ticks that started a period or more late (layer) */
+    uint16_t tick_peak_us; /* us the longest control tick of the last 1 to 2 s, from its timer's compare match to its end, nested interrupts included (layer; 0: not measured) */
 } cs_msg_status_reply_t;
 typedef struct { /* ERROR (0x83) */
     uint8_t msg_id; /* 1 id of the request */
@@ -595,6 +596,7 @@ static inline void cs_decode_status_reply(const uint8_t *p, cs_msg_status_reply_
     m->uart_framing = cs_get_u32(p + 77);
     m->uart_rx_full = cs_get_u32(p + 81);
     m->tick_late = cs_get_u32(p + 85);
+    m->tick_peak_us = cs_get_u16(p + 89);
 }
 static inline void cs_encode_status_reply(uint8_t *p, const cs_msg_status_reply_t *m)
 {
@@ -626,6 +628,7 @@ static inline void cs_encode_status_reply(uint8_t *p, const cs_msg_status_reply_
     cs_put_u32(p + 77, m->uart_framing);
     cs_put_u32(p + 81, m->uart_rx_full);
     cs_put_u32(p + 85, m->tick_late);
+    cs_put_u16(p + 89, m->tick_peak_us);
 }
 
 static inline void cs_decode_error(const uint8_t *p, cs_msg_error_t *m)

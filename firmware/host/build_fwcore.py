@@ -79,6 +79,7 @@ typedef struct {
 } cs_stats_tick_t;
 typedef struct {
     uint32_t uart_overruns, uart_framing, uart_rx_full, tick_late;
+    uint16_t tick_peak_us;
     uint8_t reset_cause;
 } cs_layer_t;
 struct cs_core {
@@ -96,7 +97,7 @@ uint8_t cs_core_poll(cs_core_t *core);
 uint16_t cs_core_rate_hz(const cs_core_t *core);
 void cs_core_set_layer_status(cs_core_t *core, uint8_t reset_cause, uint32_t uart_overruns,
                               uint32_t uart_framing, uint32_t uart_rx_full,
-                              uint32_t tick_late);
+                              uint32_t tick_late, uint16_t tick_peak_us);
 
 uint16_t cs_crc16(uint16_t crc, const uint8_t *p, size_t n);
 uint32_t cs_crc32_update(uint32_t crc, const uint8_t *p, size_t n);

@@ -42,6 +42,8 @@
  * handler of vector VEC runs its own code (nested handlers excluded); VEC 0: the main loop (no
  * handler running; a sleep's cycles go to the address after the sleep instruction):
  *   hist 0xBYTEADDR CYCLES
+ * With --runs VEC (implies --profile): every run of vector VEC's handler as it returns:
+ *   run CYCLE_ENTRY INCL EXCL   (cycles, nested handlers included / excluded)
  */
 #include <inttypes.h>
 #include <stdint.h>
@@ -131,6 +133,7 @@ static int booted;             /* interrupts have been enabled once since the la
 static uint64_t cli_start, cli_max;
 static uint32_t cli_pc, cli_max_pc;
 static int hist_vec;          /* --hist VEC: cycles per PC while VEC's handler runs itself */
+static int runs_vec;          /* --runs VEC: print every run of VEC's handler */
 static uint64_t *hist;        /* indexed by word address */
 static uint32_t hist_pc;
 static uint64_t hist_cyc;
@@ -559,6 +562,8 @@ static void profile_step(void)
         if (excl > v->max_excl)
             v->max_excl = excl;
         v->sum_excl += excl;
+        if (runs_vec && f->vec == runs_vec)
+            printf("run %" PRIu64 " %" PRIu64 " %" PRIu64 "\n", f->entry, incl, excl);
         if (depth > 0)
             stack_[depth - 1].nested += incl;
     }
@@ -609,6 +614,9 @@ int main(int argc, char **argv)
             hist_vec = atoi(argv[++i]);
             hist = calloc(0x20000, sizeof *hist);
             profile = 1;
+        } else if (!strcmp(argv[i], "--runs") && i + 1 < argc) {
+            runs_vec = atoi(argv[++i]);
+            profile = 1;
         } else if (!strcmp(argv[i], "--pwm-poll") && i + 1 < argc)
             pwm_poll = strtoull(argv[++i], NULL, 0);
         else if (!elf)
@@ -616,11 +624,13 @@ int main(int argc, char **argv)
         else if (!script)
             script = argv[i];
         else
-            die("usage: cs_sim [--profile] [--hist VEC] [--stop-on-reset] [--pwm-poll CYCLES] "
+            die("usage: cs_sim [--profile] [--hist VEC] [--runs VEC] [--stop-on-reset] "
+                "[--pwm-poll CYCLES] "
                 "FIRMWARE.elf [SCRIPT|-]", NULL);
     }
     if (!elf)
-        die("usage: cs_sim [--profile] [--hist VEC] [--stop-on-reset] [--pwm-poll CYCLES] "
+        die("usage: cs_sim [--profile] [--hist VEC] [--runs VEC] [--stop-on-reset] "
+                "[--pwm-poll CYCLES] "
                 "FIRMWARE.elf [SCRIPT|-]", NULL);
     if (script && strcmp(script, "-")) {
         sf = fopen(script, "r");

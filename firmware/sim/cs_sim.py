@@ -218,7 +218,7 @@ def parse(text: str) -> SimResult:
 
 
 def run(elf: Path, script: Script | str, profile: bool = False, pwm_poll: int = 256,
-        timeout: float = 300, hist: int | None = None,
+        timeout: float = 300, hist: int | None = None, runs: int | None = None,
         stop_on_reset: bool = False) -> SimResult:
     """Run the harness on ``elf`` with ``script``; returns what it printed, parsed."""
     if not HARNESS.exists():
@@ -229,6 +229,8 @@ def run(elf: Path, script: Script | str, profile: bool = False, pwm_poll: int = 
         cmd.append("--profile")
     if hist is not None:
         cmd += ["--hist", str(hist)]
+    if runs is not None:  # every run of that vector's handler: "run ENTRY INCL EXCL" lines
+        cmd += ["--runs", str(runs)]
     if stop_on_reset:
         cmd.append("--stop-on-reset")
     cmd.append(str(elf))

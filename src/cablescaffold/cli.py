@@ -701,7 +701,13 @@ def rig_status(port: PortOpt, scenario: CfgScenarioOpt = "paper-test1",
     if tl is not None:
         typer.echo("  counts " + " ".join(f"{v:d}" for v in out["counts"])
                    + "; currents " + " ".join(f"{v:.3f}" for v in out["currents"]) + " A")
-    c = st["counters"]
+    c = dict(st["counters"])
+    peak = c.pop("tick_peak_us", 0)
+    if peak:  # the layer measures it (the AVR: timer 1); a host build reports 0
+        period = 1e6 / float(cfg["rig"]["rate_hz"]) if st["configured"] else None
+        share = f" ({100 * peak / period:.0f} % of the {period:.0f} us period at " \
+                f"'{scenario}''s rate)" if period and out["config_matches"] else ""
+        typer.echo(f"  control tick: the longest of the last 1-2 s {peak} us{share}")
     typer.echo("  counters: " + ", ".join(f"{k} {v}" for k, v in c.items() if v))
 
 

@@ -348,16 +348,17 @@ class FirmwareCore:
             "tlm_dropped", "underruns", "heartbeat_losses", "encoder_events",
             "move_underruns")}
         out |= {k: int(getattr(ly, k)) for k in (
-            "reset_cause", "uart_overruns", "uart_framing", "uart_rx_full", "tick_late")}
+            "reset_cause", "uart_overruns", "uart_framing", "uart_rx_full", "tick_late",
+            "tick_peak_us")}
         return out
 
     def set_layer_status(self, reset_cause: int = 0, uart_overruns: int = 0,
                          uart_framing: int = 0, uart_rx_full: int = 0,
-                         tick_late: int = 0) -> None:
+                         tick_late: int = 0, tick_peak_us: int = 0) -> None:
         """What a hardware layer reports (cs_core_set_layer_status): carried in STATUS_REPLY."""
         lib.cs_core_set_layer_status(self._core, reset_cause & 0xFF, uart_overruns & 0xFFFFFFFF,
                                      uart_framing & 0xFFFFFFFF, uart_rx_full & 0xFFFFFFFF,
-                                     tick_late & 0xFFFFFFFF)
+                                     tick_late & 0xFFFFFFFF, tick_peak_us & 0xFFFF)
 
     @property
     def rate_hz(self) -> int:

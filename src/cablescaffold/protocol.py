@@ -404,6 +404,9 @@ MESSAGES: tuple[Message, ...] = (
         F("uart_framing", "u32", doc="bytes received with a framing error (layer)"),
         F("uart_rx_full", "u32", doc="bytes dropped: the layer's receive ring was full"),
         F("tick_late", "u32", doc="control ticks that started a period or more late (layer)"),
+        F("tick_peak_us", "u16", unit="us",
+          doc="the longest control tick of the last 1 to 2 s, from its timer's compare match "
+          "to its end, nested interrupts included (layer; 0: not measured)"),
     ), "Answer to STATUS (the layer's fields as last reported by cs_core_set_layer_status)."),
     Message(0x83, "ERROR", "m2h", (
         F("msg_id", "u8", doc="id of the request"),

@@ -691,7 +691,7 @@ class RigConsole:
             job.done = True
 
     def _run_body(self, job: RunJob, s) -> None:
-        from ..realtime.run import Motion, finish_run, follow_motion
+        from ..realtime.run import Motion, finish_run, firmware_end_status, follow_motion
         from ..realtime.session import Disconnected, SessionError
         from ..realtime.telemetry import Recorder
 
@@ -757,6 +757,7 @@ class RigConsole:
                 pass
         finally:
             mon.capture = None
+            end_status = firmware_end_status(s, cfg["rig"]["rate_hz"])
             tsum = s.telemetry.summary()
             s.log(f"end: {status} {message}; telemetry {tsum}")
             s.recorder = None
@@ -765,7 +766,8 @@ class RigConsole:
         _, metrics, _, status, message = finish_run(
             sc, ref, cfg, job.crc, cap, tick0, start, status, message, job.out, mode=job.mode,
             port=self.port, telemetry=tsum, session=dict(s.counters),
-            firmware=dict(s.identity or {}), verdict=job.verdict, started_from="console")
+            firmware=dict(s.identity or {}), verdict=job.verdict, started_from="console",
+            firmware_status=end_status)
         job.metrics = metrics
         job.files = [n for n in RUN_FILES if (job.out / n).exists()]
         job.progress = 1.0 if status == "ok" else job.progress

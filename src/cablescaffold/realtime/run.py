@@ -303,6 +303,19 @@ def run_metrics(res, extra: dict) -> dict:
     return m | extra
 
 
+def firmware_end_status(sess: Session, rate_hz: float) -> dict | None:
+    """The firmware's counters at a run's end (STATUS_REPLY's, for metrics.json), with the
+    longest control tick of the last second as a share of the period (``tick_peak_share``,
+    None when the layer does not measure it); None when the rig does not answer."""
+    try:
+        c = dict(sess.status()["counters"])
+    except SessionError:
+        return None
+    peak = c.get("tick_peak_us", 0)
+    c["tick_peak_share"] = peak * float(rate_hz) / 1e6 if peak else None
+    return c
+
+
 def finish_run(sc, ref, cfg, crc: int, frames: list, tick0, start, status: str, message: str,
                out: Path, *, mode: str, port: str, telemetry: dict, session: dict,
                firmware: dict, verdict, **extra):
@@ -623,6 +636,7 @@ def run_scenario(scenario, port: str, out, mode: str = "onboard", home=None,
                 sess.disarm()
         except SessionError:
             pass
+    end_status = firmware_end_status(sess, cfg["rig"]["rate_hz"])
     frames = list(sess.telemetry.frames)
     tsum = sess.telemetry.summary()
     counters = dict(sess.counters)
@@ -632,7 +646,8 @@ def run_scenario(scenario, port: str, out, mode: str = "onboard", home=None,
     rec.close()
     res, metrics, files, status, message = finish_run(
         sc, ref, cfg, crc, frames, tick0, start, status, message, out, mode=mode, port=port,
-        telemetry=tsum, session=counters, firmware=ident, verdict=verdict)
+        telemetry=tsum, session=counters, firmware=ident, verdict=verdict,
+        firmware_status=end_status)
     files |= {k: out / k for k in ("telemetry.bin", "telemetry.csv", "session.log")}
     rr = RunResult(res, metrics, status, message, files)
     if status == "interrupted":
