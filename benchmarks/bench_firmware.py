@@ -7,12 +7,15 @@
 - the control interrupt's cycles at 200 Hz and at 1 kHz while MOVING, with 4 encoders at the
   rig's top speed (26k edges/s each), telemetry every tick and a host heartbeat: worst case
   inclusive (with the interrupts that nest in it) and exclusive, as a share of the period;
-  late ticks (cs_tick_late) and where the tick's cycles go (per function);
+  late ticks (cs_tick_late) and where the tick's cycles go (per function). The default build
+  refuses rates above RATE_MAX_HZ = 400 Hz; 500 Hz and 1 kHz run on a build with the limit
+  lifted (RATE_MAX_HZ=2000);
 - the encoder interrupt's own cycles, its worst latency from the edge to its sample of B,
   against the budget (B changes a quarter pulse after A's rising edge: 9.6 us = 154 cycles at
   26k pulses/s), with the four encoders' edges drifting through every relative phase;
-- which control rates carry a MOVE with the encoders at a tenth of and at full speed (no late
-  tick, no MOVE underrun);
+- which control rates carry a MOVE, and up to which encoder speed (no late tick, no MOVE
+  underrun, no watchdog reset), with the tick's peak as the firmware itself reports it
+  (STATUS_REPLY.tick_peak_us);
 - the UART budget at the chosen baud rate: bytes per tick of telemetry and of streamed
   references against the line's capacity, and the CPU the UART interrupts take.
 
@@ -240,9 +243,14 @@ def report(title: str, x: dict, detail: bool) -> None:
 
 def main() -> None:
     S.check_toolchain()
-    print("building (make -C firmware, and the stub-core variant) ...")
+    print("building (make -C firmware, the stub-core variant, and the real core with the rate "
+          "limit lifted) ...")
     elf = S.build()
     stub = S.build("stub-1k", CORE="stub", TICK_HZ="1000")
+    fast = S.build("fast", RATE_MAX_HZ="2000")  # 500 Hz and 1 kHz: beyond the default's 400
+
+    def build_for(rate: float):
+        return elf if rate <= 400 else fast
     syms = S.symbols(elf)
     sec = memory(elf)
     flash = sec.get(".text", 0) + sec.get(".data", 0)
@@ -261,13 +269,13 @@ def main() -> None:
             run_profiled(elf, 200.0, 1, 0.3, encoders=False),
         # the build carries at most TLM_MAX_HZ = 250 telemetry frames/s: decimation 4
         "1 kHz, MOVING, 4 encoders at 25.7k-26k/s, TELEMETRY every 4th tick":
-            run_profiled(elf, 1000.0, 4, 0.3),
+            run_profiled(fast, 1000.0, 4, 0.3),
         "1 kHz, MOVING, 4 encoders at 2.6k/s (a tenth of full speed), TELEMETRY every 4th tick":
-            run_profiled(elf, 1000.0, 4, 0.3, edges=EDGES // 10),
+            run_profiled(fast, 1000.0, 4, 0.3, edges=EDGES // 10),
         "1 kHz, MOVING, encoders still, TELEMETRY every 4th tick":
-            run_profiled(elf, 1000.0, 4, 0.3, encoders=False),
+            run_profiled(fast, 1000.0, 4, 0.3, encoders=False),
         "1 kHz, configured and disarmed, encoders still, TELEMETRY every 4th tick":
-            run_profiled(elf, 1000.0, 4, 0.2, encoders=False, move=False),
+            run_profiled(fast, 1000.0, 4, 0.2, encoders=False, move=False),
     }
     print("\n== the control tick's own cycles per state, and the main loop's budget (cycles per ms "
           "of 16000: busy = its own work, asleep = idle; windows of 40-50 ms, MOVING from 60 ms "
@@ -278,7 +286,7 @@ def main() -> None:
             for name, kw, ta, tb in (("DISARMED", dict(move=False, arm=False), 0.0, 0.05),
                                      ("ARMED", dict(move=False), 0.0, 0.05),
                                      ("MOVING", dict(move=True), 0.06, 0.1)):
-                w = window_costs(elf, rate, dec, ta, tb, encoders=enc, **kw)
+                w = window_costs(build_for(rate), rate, dec, ta, tb, encoders=enc, **kw)
                 if w is None:
                     parts.append(f"{name}: watchdog reset")
                     continue
@@ -292,19 +300,35 @@ def main() -> None:
           "M ticks (M = 1 up to 200 Hz, knots at <= 125 Hz above: cs_knot_m) + a TELEMETRY "
           "frame's framing ~1.5k + a config check step ~3k every 2M ticks")
 
-    print("\n== which control rates carry a MOVE (0.15 m, 0.2 rad, a_max 0.5 m/s^2) with the 4 "
-          "encoders at a tenth of and at full speed (0.4 s MOVING; late ticks, MOVE underruns, "
-          "state at the end: MOVING = still following, ARMED after an underrun stop)")
+    print("\n== which control rates carry a MOVE (0.15 m, 0.2 rad, a_max 0.5 m/s^2), and up to "
+          "which encoder speed (4 encoders at a share of 26k pulses/s; 0.4 s MOVING: no late "
+          "tick, no MOVE underrun, no watchdog reset); peak: the longest tick, nested interrupts "
+          "included, as the firmware reports it (STATUS_REPLY.tick_peak_us)")
     for rate, dec in ((200.0, 1), (250.0, 1), (400.0, 2), (500.0, 2), (1000.0, 4)):
-        for frac in (0.1, 1.0):
-            x = run_profiled(elf, rate, dec, 0.4, edges=int(EDGES * frac))
+        carried, why = None, ""
+        for frac in (1.0, 0.5, 0.2, 0.1, 0.05):
+            x = run_profiled(build_for(rate), rate, dec, 0.4, edges=int(EDGES * frac))
             st, t = x["status"], x["r"].isr[17]
-            ok = x["late"] == 0 and st["move_underruns"] == 0 and not x["r"].resets
-            print(f"  {rate:5.0f} Hz (M = {knot_m(rate)}), encoders {int(EDGES * frac):5d}/s: "
-                  f"late ticks {x['late']:3d}, move_underruns {st['move_underruns']}, state "
-                  f"{STATE_NAMES.get(st['state'], st['state'])}, tick mean {t['mean_excl']:.0f} "
-                  f"({100 * t['mean_excl'] * rate / 16e6:.0f} %) -> "
-                  f"{'carries it' if ok else 'does not fit'}")
+            if x["r"].resets or st is None:
+                why = why or f"at {frac:g} of full speed: watchdog reset (ticks back to back)"
+                continue
+            ok = x["late"] == 0 and st["move_underruns"] == 0
+            if ok:
+                carried = (frac, st["tick_peak_us"], t["mean_excl"])
+                break
+            why = why or (f"at {frac:g}: {x['late']} late ticks, {st['move_underruns']} MOVE "
+                          f"underruns, state {STATE_NAMES.get(st['state'], st['state'])}")
+        period = 1e6 / rate
+        lim = "" if rate <= 400 else " [beyond the default build's 400 Hz]"
+        if carried:
+            frac, peak, mean = carried
+            print(f"  {rate:5.0f} Hz (M = {knot_m(rate)}){lim}: carries it up to {frac:g} of "
+                  f"full speed ({int(EDGES * frac)}/s); tick mean {mean:.0f} cycles "
+                  f"({100 * mean * rate / 16e6:.0f} %), peak {peak} us of {period:.0f} "
+                  f"({100 * peak / period:.0f} %)" + (f"; {why}" if why else ""))
+        else:
+            print(f"  {rate:5.0f} Hz (M = {knot_m(rate)}){lim}: does not carry it even at 0.05 "
+                  f"of full speed; {why}")
     heap = syms.get("__heap_start", (static + 0x200, 0))[0]
     min_sp = min(x["r"].min_sp for x in runs.values())
     print(f"stack: high-water 0x{min_sp:04x} -> {RAMEND - min_sp} B used at most; "

@@ -20,9 +20,13 @@ BUILD    ?= build
 PORT     ?= /dev/ttyACM0
 STALL_MS ?= 300
 # What this layer drives and carries: 8-bit PWM (levels 0..255); telemetry frames per second
-# (rate_hz / decimation) at most, 0: any (firmware/README.md, "UART budget")
+# (rate_hz / decimation) at most, 0: any (firmware/README.md, "UART budget"); the highest
+# control rate, 0: any (the highest that carries a MOVE with the four encoders at the rig's top
+# speed: firmware/README.md, "Control rate"; benchmarks/bench_firmware.py measures faster
+# rates on a build with RATE_MAX_HZ=2000)
 PWM_LEVELS_MAX := 255
 TLM_MAX_HZ ?= 250
+RATE_MAX_HZ ?= 400
 # CORE=real builds firmware/core/*.c; CORE=stub builds avr/stub_core.c. Default: real once the
 # core exists (core/cs_core.c and core/cs_core_impl.h), the stub until then.
 CORE     ?= $(if $(and $(wildcard core/cs_core.c),$(wildcard core/cs_core_impl.h)),real,stub)
@@ -48,11 +52,11 @@ SRCS := $(HAL_SRCS) $(CORE_SRCS)
 HDRS := $(wildcard avr/*.h avr/stub/*.h core/*.h)
 
 # Build id: CRC-32 (cksum) of the sources, headers and options, so equal builds get equal ids.
-BUILD_ID := $(shell cat $(SRCS) $(HDRS) | { cat; echo "$(CORE) $(TICK_HZ) $(BAUD) $(TLM_MAX_HZ) $(EXTRA)"; } | cksum | cut -d' ' -f1)
+BUILD_ID := $(shell cat $(SRCS) $(HDRS) | { cat; echo "$(CORE) $(TICK_HZ) $(BAUD) $(TLM_MAX_HZ) $(RATE_MAX_HZ) $(EXTRA)"; } | cksum | cut -d' ' -f1)
 
 CFLAGS := -mmcu=$(MCU) -DF_CPU=$(F_CPU) -DCS_TICK_HZ=$(TICK_HZ) -DCS_BAUD=$(BAUD)UL \
           -DCS_BUILD_ID=$(BUILD_ID)UL -DCS_PWM_LEVELS_MAX=$(PWM_LEVELS_MAX) \
-          -DCS_TLM_MAX_HZ=$(TLM_MAX_HZ) -Os -std=c99 -Wall -Wextra -Werror \
+          -DCS_TLM_MAX_HZ=$(TLM_MAX_HZ) -DCS_RATE_MAX_HZ=$(RATE_MAX_HZ) -Os -std=c99 -Wall -Wextra -Werror \
           -ffunction-sections -fdata-sections -Iavr $(CORE_INC) $(MMCU_FLAGS) $(EXTRA)
 LDFLAGS := -mmcu=$(MCU) -Wl,--gc-sections
 ifneq ($(MMCU_FLAGS),)

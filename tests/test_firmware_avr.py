@@ -45,6 +45,13 @@ def elf(toolchain):
 
 
 @pytest.fixture(scope="module")
+def fast_elf(toolchain):
+    """The real core with the control-rate limit lifted to the protocol's (RATE_MAX_HZ=2000),
+    to drive the timer at rates the default build refuses."""
+    return S.build("fast", RATE_MAX_HZ="2000")
+
+
+@pytest.fixture(scope="module")
 def stub_elf(toolchain):
     return S.build("stub", CORE="stub")
 
@@ -374,12 +381,14 @@ def test_normal_build_never_resets_over_a_second(elf):
 # ---- rate and bandwidth ----------------------------------------------------------------------
 
 
-@pytest.mark.parametrize("rate, ocr, decimation", [(1000.0, 1999, 4), (250.0, 7999, 1)],
-                         ids=["1kHz", "250Hz"])
-def test_control_rate_follows_the_configuration(elf, rate, ocr, decimation):
-    """Timer 1 follows CONFIG_RIG.rate_hz, and the core's tick counter keeps pace with it.
-    (At 1 kHz with TELEMETRY on every tick the core's tick does not fit the period today:
-    benchmarks/bench_firmware.py measures it.)"""
+@pytest.mark.parametrize("build, rate, ocr, decimation", [
+    ("fast_elf", 1000.0, 1999, 4), ("elf", 400.0, 4999, 2), ("elf", 250.0, 7999, 1)],
+    ids=["1kHz-lifted-limit", "400Hz", "250Hz"])
+def test_control_rate_follows_the_configuration(request, build, rate, ocr, decimation):
+    """Timer 1 follows CONFIG_RIG.rate_hz, and the core's tick counter keeps pace with it (at
+    rest: the default build refuses rates above 400 Hz, where a MOVE does not fit the CPU;
+    benchmarks/bench_firmware.py measures them)."""
+    elf = request.getfixturevalue(build)
     rig = S.paper_rig(rate_hz=rate, decimation=decimation)
     s = S.ProtoScript()
     t = s.configure(0.002, rig=rig)
@@ -408,7 +417,7 @@ def test_status_reports_the_longest_control_tick(elf):
     harness's longest tick (from the vector's entry to its return) plus the entry's latency
     (an interrupt or interrupts-off section in progress at the match: under 15 us here) less
     the epilogue (register restores and reti: about 6 us), in 0.5 us steps."""
-    rig = S.paper_rig(rate_hz=1000.0, decimation=4)
+    rig = S.paper_rig(rate_hz=400.0, decimation=2)
     s = S.ProtoScript()
     t = s.configure(0.002, rig=rig)
     s.frame(t + 0.002, "HOME", x=0.30, y=0.35, theta=0.0)
@@ -422,12 +431,12 @@ def test_status_reports_the_longest_control_tick(elf):
     st = last(r, "STATUS_REPLY")
     assert P.STATE_NAMES[st["state"]] == "MOVING"
     runs = [[int(v) for v in ln.split()[1:]] for ln in r.lines if ln.startswith("run ")]
-    # the ticks the layer had reported by the STATUS (ticks of the 1 kHz rate: after the
+    # the ticks the layer had reported by the STATUS (ticks of the 400 Hz rate: after the
     # configuration, which restarts the window)
     incl = [i for entry, i, _ in runs if T(t + 0.001) < entry < T(t + 0.199)]
     peak = max(incl) / 16.0
     assert peak - 8.0 <= st["tick_peak_us"] <= peak + 15.0, (st["tick_peak_us"], peak)
-    assert 300 < st["tick_peak_us"] < 1000  # a MOVE at 1 kHz: a large share of the period
+    assert 300 < st["tick_peak_us"] < 2500  # a MOVE at 400 Hz: a large share of the period
 
 
 # ---- the layer alone, on the stub core ---------------------------------------------------------
@@ -479,15 +488,18 @@ def test_layer_ticks_exactly_at_1khz(stub_1k_elf):
 
 def test_refuses_what_the_layer_cannot_drive(elf):
     """8-bit PWM: CONFIG_CABLE.levels above 255 is NOT_SUPPORTED (field levels); telemetry
-    above the build's 250 frames/s (rate_hz / decimation) likewise at CONFIG_COMMIT."""
+    above the build's 250 frames/s (rate_hz / decimation) likewise at CONFIG_COMMIT, and a
+    control rate above the build's 400 Hz (field rate_hz)."""
     s = S.ProtoScript()
     s.frame(0.002, "IDENTIFY")
     s.frame(0.004, "CONFIG_CABLE", **S.paper_cable(1, levels=256))
-    t = s.configure(0.006, rig=S.paper_rig(rate_hz=1000.0, decimation=1))
+    t = s.configure(0.006, rig=S.paper_rig(rate_hz=400.0, decimation=1))
+    t = s.configure(t + 0.004, rig=S.paper_rig(rate_hz=1000.0, decimation=4))
     s.end(t + 0.02)
     r = S.run(elf, s)
     ident = last(r, "IDENTIFY_REPLY")
     assert ident["pwm_levels_max"] == 255 and ident["tlm_max_hz"] == 250
+    assert ident["rate_max_hz"] == 400
     errs = [f.fields for _, f in replies(r) if f.name == "ERROR"]
     names = [f.name for f in P.BY_NAME["CONFIG_CABLE"].fields]
     cab = [e for e in errs if e["msg_id"] == P.BY_NAME["CONFIG_CABLE"].id]
@@ -495,5 +507,5 @@ def test_refuses_what_the_layer_cannot_drive(elf):
     assert names[cab[0]["field"]] == "levels" and cab[0]["cable"] == 1
     com = [e for e in errs if e["msg_id"] == P.BY_NAME["CONFIG_COMMIT"].id]
     rig_names = [f.name for f in P.BY_NAME["CONFIG_RIG"].fields]
-    assert com and com[0]["code"] == P.ERRORS["NOT_SUPPORTED"]
-    assert rig_names[com[0]["field"]] == "decimation"
+    assert len(com) == 2 and all(e["code"] == P.ERRORS["NOT_SUPPORTED"] for e in com)
+    assert [rig_names[e["field"]] for e in com] == ["decimation", "rate_hz"]

@@ -86,7 +86,13 @@ def test_identify_and_refused_firmwares(rig, config, monkeypatch):
     with Session(rig.port) as s:
         ident = s.connect()
         assert ident["protocol_version"] == P.PROTOCOL_VERSION and ident["config_crc"] == 0
+        assert ident["rate_max_hz"] == 0  # the host build runs any rate of the protocol
         assert s.configure(cfg) == crc
+        # a build that runs at most 100 Hz (the AVR's is 400): refused before configuring
+        s.identity["rate_max_hz"] = 100
+        with pytest.raises(ProtocolMismatch, match="runs at most 100 Hz") as info:
+            s.ensure_config(cfg, 300)
+        assert info.value.field == "--scenario"
     with Session(rig.port) as s, pytest.raises(ProtocolMismatch, match="configuration"):
         s.connect(expected_crc=crc ^ 1)
     monkeypatch.setattr(P, "PROTOCOL_VERSION", P.PROTOCOL_VERSION + 1)
@@ -121,8 +127,12 @@ def test_nothing_moves_before_home_and_arm(rig, config):
     assert np.all(rig.duty == 0)
 
 
-def test_heartbeat_holds_and_its_loss_stops(rig, config):
-    cfg, crc, _, _ = config
+def test_heartbeat_holds_and_its_loss_stops(rig):
+    # a 900 ms timeout: at the rig's 8x that is 112 ms of wall time, which a loaded 2-core
+    # machine's scheduling does not eat (300 ms left 37 ms, and the test failed once under
+    # the full suite); the host beats at a third of it
+    cfg, crc, _, _ = rig_config(load_scenario("paper-test1").with_(controller="firmware"),
+                                heartbeat_ms=900)
     s = Session(rig.port)
     s.connect()
     s.configure(cfg)
@@ -135,7 +145,7 @@ def test_heartbeat_holds_and_its_loss_stops(rig, config):
     assert st["state"] == "ARMED" and st["counters"]["heartbeat_losses"] == 0
     assert s.counters["heartbeats"] > 0
     s.close()  # the host goes quiet
-    t_end = rig.plant.t + 0.6
+    t_end = rig.plant.t + 1.5
     while rig.plant.t < t_end:
         s.telemetry.wait_tick(10**9, 0.05)
     with Session(rig.port) as s2:

@@ -146,6 +146,7 @@ static void send_identify(cs_core_t *c, uint8_t seq)
     m.queue_points = CS_QUEUE_POINTS;
     m.pwm_levels_max = CS_PWM_LEVELS_MAX;
     m.tlm_max_hz = CS_TLM_MAX_HZ;
+    m.rate_max_hz = CS_RATE_MAX_HZ;
     cs_encode_identify_reply(p, &m);
     reply(c, CS_MSG_IDENTIFY_REPLY, seq, p, CS_LEN_IDENTIFY_REPLY);
 }
@@ -225,6 +226,11 @@ uint8_t cs_config_validate(const cs_config_t *cfg, uint8_t mask, uint8_t *field,
         *field = 1;
         return CS_ERR_BAD_VALUE;
     }
+    /* no faster than the layer carries (a MOVE's tick and knots in the CPU) */
+    if (CS_RATE_MAX_HZ > 0 && cfg->rig.rate_hz > (float)CS_RATE_MAX_HZ) {
+        *field = CS_F_CONFIG_RIG_RATE_HZ;
+        return CS_ERR_NOT_SUPPORTED;
+    }
     /* telemetry no faster than the layer carries (UART and main loop budget) */
     if (CS_TLM_MAX_HZ > 0 && cfg->rig.decimation > 0u
         && cfg->rig.rate_hz > (float)cfg->rig.decimation * (float)CS_TLM_MAX_HZ) {
@@ -291,6 +297,9 @@ void cs_config_derive(const cs_config_t *cfg, cs_derived_t *d)
             d->adc_max[i] = (uint16_t)lo;
         }
         d->levels[i] = (float)g->levels;
+        d->kp[i] = g->kp;
+        d->ki[i] = g->ki;
+        d->ferr_key[i] = cs_fkey(g->ferr_limit);
         d->inv_cpm[i] = 1.0f / g->cpm;
         d->kpi[i] = g->kpi * d->levels[i] / g->vmax;
         d->kii[i] = g->kii * d->dt * d->levels[i] / g->vmax;
@@ -1350,26 +1359,33 @@ static void telemetry(cs_core_t *c, const cs_inputs_t *in)
  * itself); margins of 2 to 4 counts give no slack and the numba law's errors (8 does not). */
 static void controllers(cs_ctl_t *k, const cs_inputs_t *in, const float e[CS_FW_CABLES])
 {
+    const cs_derived_t *d = &k->drv;
+    uint8_t held = k->tension, was = k->prev_tension; /* cable + 1, 0: none */
     uint8_t i;
     for (i = 0; i < CS_FW_CABLES; i++) {
-        const cs_msg_config_cable_t *g = &k->active.cable[i];
-        if (k->tension == (uint8_t)(i + 1u)) {
-            float im = (float)in->adc[i] * k->drv.amps[i];
-            float left = (float)k->pwm[i] - k->drv.bemf[i] * (float)k->delta[i];
-            float margin = k->drv.sign_margin[i];
+        float kp, ki, err, *integ;
+        uint8_t c = (uint8_t)(i + 1u);
+        if (c == held) { /* the current loop */
+            float im = (float)in->adc[i] * d->amps[i];
+            float left = (float)k->pwm[i] - d->bemf[i] * (float)k->delta[i];
+            float margin = d->sign_margin[i];
             uint8_t neg = k->iset < 0.0f ? !(left > margin) : left < -margin;
-            float ei = k->iset - (neg ? -im : im);
-            k->pwm[i] = cs_pi_step(k->drv.kpi[i], k->drv.kii[i], k->drv.levels[i], ei,
-                                   k->ff[i], &k->integ_i[i]);
-            continue;
+            kp = d->kpi[i];
+            ki = d->kii[i];
+            err = k->iset - (neg ? -im : im);
+            integ = &k->integ_i[i];
+        } else {
+            kp = d->kp[i];
+            ki = d->ki[i];
+            err = e[i];
+            integ = &k->integ[i];
+            if (c == was) { /* back from the current loop: bumpless */
+                *integ = ki > 0.0f ? ((float)k->pwm[i] - kp * err - k->ff[i]) / ki : 0.0f;
+            }
         }
-        if (k->prev_tension == (uint8_t)(i + 1u)) {
-            k->integ[i] = g->ki > 0.0f
-                        ? ((float)k->pwm[i] - g->kp * e[i] - k->ff[i]) / g->ki : 0.0f;
-        }
-        k->pwm[i] = cs_pi_step(g->kp, g->ki, k->drv.levels[i], e[i], k->ff[i], &k->integ[i]);
+        k->pwm[i] = cs_pi_law(kp, ki, d->levels[i], err, k->ff[i], integ);
     }
-    k->prev_tension = k->tension;
+    k->prev_tension = held;
 }
 
 void cs_core_tick(cs_core_t *c, const cs_inputs_t *in, cs_outputs_t *out)
@@ -1448,7 +1464,7 @@ void cs_core_tick(cs_core_t *c, const cs_inputs_t *in, cs_outputs_t *out)
             e[i] = k->ref[i] - (float)d;
             if (d < k->cnt_lo[i] || d > k->cnt_hi[i]) {
                 fault(c, CS_FAULT_CORD_RANGE, i);
-            } else if (!(cs_fkey(fabsf(e[i])) <= cs_fkey(k->active.cable[i].ferr_limit))) {
+            } else if (!(cs_fkey(fabsf(e[i])) <= k->drv.ferr_key[i])) {
                 fault(c, CS_FAULT_FOLLOWING_ERROR, i);
             }
         }

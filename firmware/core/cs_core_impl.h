@@ -42,6 +42,9 @@
 #ifndef CS_PWM_LEVELS_MAX
 #define CS_PWM_LEVELS_MAX 32767
 #endif
+#ifndef CS_RATE_MAX_HZ
+#define CS_RATE_MAX_HZ 0 /* the highest control rate this build runs, 0: the protocol's */
+#endif
 #ifndef CS_TLM_MAX_HZ
 #define CS_TLM_MAX_HZ 0
 #endif
@@ -70,6 +73,9 @@ typedef struct {
     float dt;                         /* 1 / rate_hz, s */
     float rate_hz;
     float levels[CS_FW_CABLES];       /* CONFIG_CABLE.levels as float */
+    float kp[CS_FW_CABLES], ki[CS_FW_CABLES]; /* CONFIG_CABLE's gains, in arrays the tick
+                                                 indexes cheaply */
+    int32_t ferr_key[CS_FW_CABLES];   /* cs_fkey(ferr_limit): the following-error compare */
     float inv_cpm[CS_FW_CABLES];      /* 1 / cpm, m per count */
     uint32_t hb_ticks;                /* heartbeat timeout, ticks */
     uint16_t adc_max[CS_FW_CABLES];   /* largest ADC reading within i_limit (over-current

@@ -3,6 +3,9 @@
 #ifndef CS_INTERNAL_H
 #define CS_INTERNAL_H
 
+#include <math.h>
+#include <string.h>
+
 #include "cs_core_impl.h"
 
 /* CRC-16/CCITT-FALSE: poly 0x1021, start with 0xFFFF; "123456789" -> 0x29B1 */
@@ -72,6 +75,52 @@ static inline int32_t cs_fkey(float x)
     uint32_t u;
     memcpy(&u, &x, sizeof u);
     return (u & 0x80000000u) ? -(int32_t)(u & 0x7FFFFFFFu) : (int32_t)u;
+}
+
+#if defined(__GNUC__)
+#define CS_ALWAYS_INLINE __attribute__((always_inline))
+#else
+#define CS_ALWAYS_INLINE
+#endif
+
+/* The paper's PI in PWM levels per count, the law of control/controller.py (mode 0):
+ * u_try = kp e + ki (integ + e) + ff; integrate unless that pushes further into saturation
+ * (conditional integration); u = kp e + ki integ + ff, clamped to +-levels, rounded to a
+ * level. e = reference counts - counts (positive: cord too long, wind in).
+ * Evaluated with the fewest soft-float operations and the same result bit for bit: kp e once;
+ * when it integrates, u is u_try (the same expression with the new integ); ff added only when
+ * non-zero (x + 0 = x; the sign of a zero does not survive the rounding); the compares on
+ * the floats' bits (cs_fkey). */
+static inline CS_ALWAYS_INLINE int16_t cs_pi_law(float kp, float ki, float levels, float e,
+                                                 float ff, float *integ)
+{
+    float pe = kp * e;
+    float ie = *integ + e;
+    float u = pe + ki * ie;
+    uint32_t ffb;
+    int32_t ke = cs_fkey(e);
+    int32_t kl = cs_fkey(levels);
+    int32_t ku;
+    memcpy(&ffb, &ff, sizeof ffb);
+    if ((ffb << 1) != 0u) {
+        u = u + ff;
+    }
+    ku = cs_fkey(u);
+    if (!((ku > kl && ke > 0) || (ku < -kl && ke < 0))) {
+        *integ = ie;
+    } else {
+        u = pe + ki * *integ;
+        if ((ffb << 1) != 0u) {
+            u = u + ff;
+        }
+        ku = cs_fkey(u);
+    }
+    if (ku > kl) {
+        u = levels;
+    } else if (ku < -kl) {
+        u = -levels;
+    }
+    return (int16_t)lrintf(u);
 }
 
 #endif /* CS_INTERNAL_H */

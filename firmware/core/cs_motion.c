@@ -191,41 +191,9 @@ int16_t cs_round_half_even(float u)
     return (int16_t)lrintf(u);
 }
 
-/* The paper's PI in PWM levels per count, the law of control/controller.py (mode 0):
- * u_try = kp e + ki (integ + e) + ff; integrate unless that pushes further into saturation
- * (conditional integration); u = kp e + ki integ + ff, clamped to +-levels, rounded to a
- * level. e = reference counts - counts (positive: cord too long, wind in).
- * Evaluated with the fewest soft-float operations and the same result bit for bit: kp e once;
- * when it integrates, u is u_try (the same expression with the new integ); ff added only when
- * non-zero (x + 0 = x; the sign of a zero does not survive the rounding); the compares on
- * the floats' bits (cs_fkey). */
+/* the PI law (cs_internal.h's cs_pi_law, inlined where the tick runs it) as a function, for
+ * the host build's unit tests */
 int16_t cs_pi_step(float kp, float ki, float levels, float e, float ff, float *integ)
 {
-    float pe = kp * e;
-    float ie = *integ + e;
-    float u = pe + ki * ie;
-    uint32_t ffb;
-    int32_t ke = cs_fkey(e);
-    int32_t kl = cs_fkey(levels);
-    int32_t ku;
-    memcpy(&ffb, &ff, sizeof ffb);
-    if ((ffb << 1) != 0u) {
-        u = u + ff;
-    }
-    ku = cs_fkey(u);
-    if (!((ku > kl && ke > 0) || (ku < -kl && ke < 0))) {
-        *integ = ie;
-    } else {
-        u = pe + ki * *integ;
-        if ((ffb << 1) != 0u) {
-            u = u + ff;
-        }
-        ku = cs_fkey(u);
-    }
-    if (ku > kl) {
-        u = levels;
-    } else if (ku < -kl) {
-        u = -levels;
-    }
-    return (int16_t)lrintf(u);
+    return cs_pi_law(kp, ki, levels, e, ff, integ);
 }

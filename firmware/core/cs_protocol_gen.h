@@ -89,7 +89,7 @@
 #define CS_MSG_ACK 0x80u
 #define CS_LEN_ACK 6u
 #define CS_MSG_IDENTIFY_REPLY 0x81u
-#define CS_LEN_IDENTIFY_REPLY 21u
+#define CS_LEN_IDENTIFY_REPLY 23u
 #define CS_MSG_STATUS_REPLY 0x82u
 #define CS_LEN_STATUS_REPLY 91u
 #define CS_MSG_ERROR 0x83u
@@ -240,6 +240,7 @@ typedef struct { /* IDENTIFY_REPLY (0x81) */
     uint8_t stream_k; /* */
     uint8_t queue_points; /* */
     uint16_t pwm_levels_max; /* 1 largest CONFIG_CABLE.levels this build drives */
+    uint16_t rate_max_hz; /* Hz largest CONFIG_RIG.rate_hz this build runs, 0: the protocol's */
     uint16_t tlm_max_hz; /* Hz largest telemetry rate (rate_hz / decimation) this build accepts, 0: any */
 } cs_msg_identify_reply_t;
 typedef struct { /* STATUS_REPLY (0x82) */
@@ -549,7 +550,8 @@ static inline void cs_decode_identify_reply(const uint8_t *p, cs_msg_identify_re
     m->stream_k = cs_get_u8(p + 15);
     m->queue_points = cs_get_u8(p + 16);
     m->pwm_levels_max = cs_get_u16(p + 17);
-    m->tlm_max_hz = cs_get_u16(p + 19);
+    m->rate_max_hz = cs_get_u16(p + 19);
+    m->tlm_max_hz = cs_get_u16(p + 21);
 }
 static inline void cs_encode_identify_reply(uint8_t *p, const cs_msg_identify_reply_t *m)
 {
@@ -563,7 +565,8 @@ static inline void cs_encode_identify_reply(uint8_t *p, const cs_msg_identify_re
     cs_put_u8(p + 15, m->stream_k);
     cs_put_u8(p + 16, m->queue_points);
     cs_put_u16(p + 17, m->pwm_levels_max);
-    cs_put_u16(p + 19, m->tlm_max_hz);
+    cs_put_u16(p + 19, m->rate_max_hz);
+    cs_put_u16(p + 21, m->tlm_max_hz);
 }
 
 static inline void cs_decode_status_reply(const uint8_t *p, cs_msg_status_reply_t *m)

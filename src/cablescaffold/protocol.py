@@ -370,6 +370,8 @@ MESSAGES: tuple[Message, ...] = (
         F("stream_k", "u8"),
         F("queue_points", "u8"),
         F("pwm_levels_max", "u16", doc="largest CONFIG_CABLE.levels this build drives"),
+        F("rate_max_hz", "u16", unit="Hz",
+          doc="largest CONFIG_RIG.rate_hz this build runs, 0: the protocol's"),
         F("tlm_max_hz", "u16", unit="Hz",
           doc="largest telemetry rate (rate_hz / decimation) this build accepts, 0: any"),
     ), "Answer to IDENTIFY."),

@@ -434,6 +434,12 @@ class Session:
         ``heartbeat_ms`` (the host's heartbeat period follows it) and the configuration's
         rate and telemetry decimation. Returns the configuration's CRC-32."""
         crc = P.config_crc(config["rig"], config["cables"])
+        top = (self.identity or {}).get("rate_max_hz", 0)
+        if top and config["rig"]["rate_hz"] > top:
+            raise ProtocolMismatch(
+                f"the firmware on '{self.url}' runs at most {top} Hz (its build's RATE_MAX_HZ: "
+                f"the rate whose MOVE fits its CPU), the scenario asks "
+                f"{config['rig']['rate_hz']:g} Hz (controller.rate)", "--scenario")
         if force or self.identity is None or self.identity.get("config_crc") != crc:
             crc = self.configure(config)
         self.set_timing(config["rig"]["rate_hz"], heartbeat_ms, config["rig"]["decimation"])
