@@ -123,6 +123,33 @@ def test_run_matches_simulate(virtual, tmp_path, simulated, mode):
     assert (out / "compare.png").stat().st_size > 10_000 and "sim measured" in c.stdout
 
 
+@pytest.mark.parametrize("plan", ["pi+ff+tension"])
+def test_the_rig_holds_the_redundant_cord_by_its_current(virtual, tmp_path, plan):
+    """paper-test1 with controller.plan = "pi+ff+tension" on the rig: the host streams the
+    feed-forward and the tension-held cable with each set point, the core runs that cable's
+    current loop on the sense ADC, and the rig's ground truth (plant.csv) keeps every cord
+    taut through the motion (the plain PI slackens cord 4 four times: Table 3)."""
+    src = (Path(cs.__file__).parent / "sim" / "scenarios" / "paper-test1.toml").read_text()
+    toml = src.replace('name = "paper-test1"', 'name = "paper-test1-tension"').replace(
+        'type = "pi"\n', f'type = "firmware"\nreference = "stream"\nplan = "{plan}"\n')
+    assert f'plan = "{plan}"' in toml
+    f = tmp_path / "tension.toml"
+    f.write_text(toml)
+    # rig time at 2x: the firmware's 32-point queue is 80 ms of wall time for the host
+    rig = virtual("--pose", *START1, "--speed", "2")
+    out = tmp_path / "run"
+    cli("run", str(f), "--port", rig.port, "--out", str(out), "--stream", "--home", *START1,
+        "--heartbeat-ms", "2000")
+    m = json.loads((out / "metrics.json").read_text())
+    assert m["run_status"] == "ok" and m["telemetry"]["lost"] == 0
+    rig.stop()
+    g = rig.plant()
+    moving = g["state"] == 3
+    assert moving.sum() > 0.95 * 19.0 * 200  # the whole motion, 19 s at 200 Hz
+    tension = np.stack([g[f"tension{i + 1}"] for i in range(4)])
+    assert tension[:, moving].min() > 0.0, tension[:, moving].min(axis=1)
+
+
 def test_host_killed_mid_move_gives_a_controlled_stop(virtual, tmp_path):
     rig = virtual("--pose", *START1, "--speed", "4")
     out = tmp_path / "run"
