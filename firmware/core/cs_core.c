@@ -442,7 +442,26 @@ static uint8_t produce_reference(cs_core_t *c)
     if (rb->req != n) {
         return 1; /* a tick asked again meanwhile: take the newer request next call */
     }
-    knot_eval(c, &c->ctl.plan, tau, c->kn_ref, c->kn_pose);
+    {
+        /* the segment that ends at this knot starts at the previous request's knot when the
+         * tick took that one: its step here, the tick's own arithmetic ((end - start) / M),
+         * off the tick */
+        const cs_ctl_t *k = &c->ctl;
+        uint8_t ok = (uint8_t)(k->drv.knot_m > 1u && c->kn_valid
+                               && c->kn_n == (uint8_t)(n - 1u));
+        float prev[CS_FW_CABLES];
+        uint8_t i;
+        memcpy(prev, c->kn_ref, sizeof prev);
+        knot_eval(c, &k->plan, tau, c->kn_ref, c->kn_pose);
+        c->kn_n = n;
+        c->kn_valid = 1;
+        if (ok) {
+            for (i = 0; i < CS_FW_CABLES; i++) {
+                rb->step[i] = (c->kn_ref[i] - prev[i]) * k->drv.inv_knot_m;
+            }
+        }
+        rb->step_ok = ok;
+    }
     memcpy(rb->ref, c->kn_ref, sizeof c->kn_ref);
     memcpy(rb->pose, c->kn_pose, sizeof c->kn_pose);
     CS_BARRIER();
@@ -458,8 +477,14 @@ static void prepare_move(cs_core_t *c, cs_move_req_t *mv)
     const cs_ctl_t *k = &c->ctl;
     uint8_t m = k->drv.knot_m;
     uint32_t j;
+    c->kn_valid = 0;
     if (m > 1u) {
         knot_eval(c, &mv->plan, (float)m * k->drv.dt, mv->ref1, mv->pose1);
+        /* the end of the MOVE's first segment, before the tick's first request (the tick
+         * does not request while ARMED) */
+        memcpy(c->kn_ref, mv->ref1, sizeof c->kn_ref);
+        c->kn_n = c->rb.req;
+        c->kn_valid = 1;
     }
     mv->end_k = CS_K_NONE;
     for (j = 0; j <= 2u * m - 2u; j++) {
@@ -773,18 +798,24 @@ size_t cs_core_tx(cs_core_t *c, uint8_t *buf, size_t max)
             if (c->reply_count > 0u) {
                 c->tx_kind = 1;
             } else if (c->tlm_head != c->tlm_tail) {
-                uint8_t *t;
+                uint8_t *t = c->tlm_frame;
+                const cs_tlm_slot_t *s;
                 uint16_t crc;
                 CS_BARRIER();
                 c->tx_kind = 2;
-                /* the tick wrote the sequence number and the payload: frame it here */
-                t = c->tlm[c->tlm_tail % CS_TLM_SLOTS];
+                /* the tick left the fields and the sequence number: encode and frame them
+                 * here, then free the slot */
+                s = &c->tlm[c->tlm_tail % CS_TLM_SLOTS];
                 t[0] = (uint8_t)CS_FRAME_START;
                 t[1] = (uint8_t)CS_LEN_TELEMETRY;
+                t[2] = s->seq;
                 t[3] = (uint8_t)CS_MSG_TELEMETRY;
+                cs_encode_telemetry(t + 4, &s->m);
                 crc = cs_crc16(0xFFFFu, t + 1, (size_t)CS_LEN_TELEMETRY + 3u);
                 t[4u + CS_LEN_TELEMETRY] = (uint8_t)(crc & 0xFFu);
                 t[5u + CS_LEN_TELEMETRY] = (uint8_t)(crc >> 8);
+                CS_BARRIER();
+                c->tlm_tail = (uint8_t)(c->tlm_tail + 1u);
             } else {
                 break;
             }
@@ -794,7 +825,7 @@ size_t cs_core_tx(cs_core_t *c, uint8_t *buf, size_t max)
             fr = c->reply[c->reply_head];
             len = c->reply_len[c->reply_head];
         } else {
-            fr = c->tlm[c->tlm_tail % CS_TLM_SLOTS];
+            fr = c->tlm_frame;
             len = CS_TLM_FRAME;
         }
         k = len - c->tx_pos;
@@ -808,9 +839,6 @@ size_t cs_core_tx(cs_core_t *c, uint8_t *buf, size_t max)
             if (c->tx_kind == 1u) {
                 c->reply_head = (uint8_t)((c->reply_head + 1u) % CS_REPLY_SLOTS);
                 c->reply_count--;
-            } else {
-                CS_BARRIER();
-                c->tlm_tail = (uint8_t)(c->tlm_tail + 1u);
             }
             c->tx_kind = 0;
         }
@@ -1090,6 +1118,7 @@ static void execute(cs_core_t *c, const cs_inputs_t *in)
                 k->f_ring[i] = 1.0f;
             }
             k->pre_knot = (uint8_t)(m > 1u);
+            k->seg_main = 0;
             k->tension = 0; /* the on-board MOVE holds every cord by its length */
             for (i = 0; i < CS_FW_CABLES; i++) {
                 k->ff[i] = 0.0f;
@@ -1184,12 +1213,19 @@ static void move_reference(cs_core_t *c)
     uint8_t i;
     if (n != 0u) {
         if ((((uint8_t)n - 1u) & mask) == 0u) { /* a segment's first tick: its end knot */
+            uint8_t from_main = 0; /* this segment's step computed by the main loop */
             if (k->pre_knot) {
                 k->pre_knot = 0; /* the first knot came with the MOVE */
+                k->seg_main = 1;
             } else if (rb->done == rb->req) {
                 CS_BARRIER();
                 memcpy(k->seg_end, rb->ref, sizeof k->seg_end);
                 memcpy(k->seg_pose, rb->pose, sizeof k->seg_pose);
+                if (rb->step_ok && k->seg_main) {
+                    memcpy(k->step, rb->step, sizeof k->step);
+                    from_main = 1;
+                }
+                k->seg_main = 1;
             } else {
                 float g = (float)m * k->f_ring[n & (2u * m - 1u)];
                 c->ts.move_underruns++;
@@ -1200,8 +1236,9 @@ static void move_reference(cs_core_t *c)
                 for (i = 0; i < CS_FW_CABLES; i++) {
                     k->seg_end[i] = k->ref[i] + g * k->stop_vel[i];
                 }
+                k->seg_main = 0;
             }
-            if (m > 1u) {
+            if (m > 1u && !from_main) {
                 for (i = 0; i < CS_FW_CABLES; i++) {
                     k->step[i] = (k->seg_end[i] - k->ref[i]) * k->drv.inv_knot_m;
                 }
@@ -1311,32 +1348,30 @@ static void reference(cs_core_t *c)
     memcpy(k->prev_ref, before, sizeof before);
 }
 
-/* the telemetry payload and sequence number into the next slot; cs_core_tx frames it (start,
- * length, id, CRC) when it starts sending it */
+/* the telemetry fields and sequence number into the next slot; cs_core_tx encodes and frames
+ * them (payload, start, length, id, CRC) when it starts sending the frame, off the tick */
 static void telemetry(cs_core_t *c, const cs_inputs_t *in)
 {
-    cs_msg_telemetry_t m;
     const cs_ctl_t *k = &c->ctl;
-    uint8_t *slot;
+    cs_tlm_slot_t *s;
     uint8_t i;
     if ((uint8_t)(c->tlm_head - c->tlm_tail) >= CS_TLM_SLOTS) {
         c->ts.tlm_dropped++;
         c->tlm_seq++; /* the gap shows the loss to the host */
         return;
     }
-    m.tick = c->ts.tick;
-    m.state = k->state;
-    m.fault = k->fault;
-    m.queue = k->q_count;
+    s = &c->tlm[c->tlm_head % CS_TLM_SLOTS];
+    s->seq = c->tlm_seq;
+    s->m.tick = c->ts.tick;
+    s->m.state = k->state;
+    s->m.fault = k->fault;
+    s->m.queue = k->q_count;
     for (i = 0; i < CS_FW_CABLES; i++) {
-        m.counts[i] = k->homed ? since(in->counts[i], k->home_counts[i]) : in->counts[i];
-        m.ref[i] = k->ref[i];
-        m.pwm[i] = k->pwm[i];
-        m.adc[i] = in->adc[i];
+        s->m.counts[i] = k->homed ? since(in->counts[i], k->home_counts[i]) : in->counts[i];
+        s->m.ref[i] = k->ref[i];
+        s->m.pwm[i] = k->pwm[i];
+        s->m.adc[i] = in->adc[i];
     }
-    slot = c->tlm[c->tlm_head % CS_TLM_SLOTS];
-    slot[2] = c->tlm_seq;
-    cs_encode_telemetry(slot + 4, &m);
     CS_BARRIER();
     c->tlm_head = (uint8_t)(c->tlm_head + 1u);
     c->tlm_seq++;

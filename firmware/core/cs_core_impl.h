@@ -111,6 +111,9 @@ typedef struct {
     float tau;                    /* tick: profile time asked for */
     float ref[CS_FW_CABLES];      /* main loop: reference at tau, counts from home */
     float pose[3];                /* main loop: pose at tau */
+    float step[CS_FW_CABLES];     /* main loop: (ref - the previous request's ref) / M, the
+                                     segment's step when the tick's reference is that one */
+    uint8_t step_ok;              /* main loop: step valid (it computed the previous request) */
 } cs_refbuf_t;
 
 /* the hardware layer's own counters, as it last reported them (cs_core_set_layer_status) */
@@ -149,6 +152,13 @@ typedef struct {
     float iset;              /* current set point of the tension-held cable, A */
     uint8_t tension;         /* 0: all position-held; c: cable c - 1 tension-held */
 } cs_point_t;
+
+/* a TELEMETRY frame as the tick leaves it: its fields and sequence number (the main loop's
+ * cs_core_tx encodes and frames it, off the tick) */
+typedef struct {
+    cs_msg_telemetry_t m;
+    uint8_t seq;
+} cs_tlm_slot_t;
 
 /* what the tick reports for STATUS (a consistent snapshot, taken in the tick) */
 typedef struct {
@@ -220,6 +230,8 @@ typedef struct { /* written by the tick only */
     float seg_pose[3];              /* and its pose */
     float step[CS_FW_CABLES];       /* reference step per tick within the segment */
     uint8_t pre_knot;               /* seg_end holds the first knot (from the MOVE request) */
+    uint8_t seg_main;               /* seg_end is a knot the main loop computed (the next
+                                       segment may take its step from the main loop) */
     /* category-1 stop */
     float stop_f, stop_df;
     float stop_vel[CS_FW_CABLES];   /* counts per tick at the stop's start (streams) */
@@ -288,6 +300,8 @@ struct cs_core {
     uint8_t prep_seq;                   /* the MOVE's sequence number (its answer) */
     float kn_pose[3];                   /* the knot being computed */
     float kn_ref[CS_FW_CABLES];
+    uint8_t kn_n, kn_valid;             /* kn_ref is the knot of request kn_n (or the MOVE's
+                                           first knot, before request kn_n + 1) */
     cs_layer_t layer;
     cs_stats_main_t ms;
     /* handed over */
@@ -296,8 +310,9 @@ struct cs_core {
     volatile uint8_t rx_alive;          /* good frames seen, mod 256 (heartbeat) */
     volatile uint8_t estop_req;
     volatile uint8_t crc_fault_req;
-    uint8_t tlm[CS_TLM_SLOTS][CS_TLM_FRAME];
+    cs_tlm_slot_t tlm[CS_TLM_SLOTS];     /* written by the tick, encoded by cs_core_tx */
     volatile uint8_t tlm_head, tlm_tail; /* free-running, mod 256 */
+    uint8_t tlm_frame[CS_TLM_FRAME];     /* main: the telemetry frame being sent */
     /* tick */
     uint8_t tlm_seq;
     uint16_t tlm_div;
