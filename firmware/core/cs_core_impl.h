@@ -9,8 +9,8 @@
  *   - handed over: the mailbox (one request at a time, flag CS_MB_POSTED written by the main
  *     loop after the request, CS_MB_DONE by the tick after the result, each store after a
  *     compiler barrier), the telemetry ring (head written by tick, tail by the main loop;
- *     8-bit indices, atomic on the AVR; the tick writes a slot's sequence number and payload,
- *     the main loop its start, length, id and CRC when it starts sending it), the MOVE
+ *     8-bit indices, atomic on the AVR; the tick writes a slot's sequence number and fields,
+ *     the main loop encodes and frames them when it starts sending them), the MOVE
  *     reference buffer (cs_refbuf_t: request number written by the tick after the profile
  *     time, done number by the main loop after the reference), and three 8-bit request flags
  *     (estop, crc fault, frames seen for the heartbeat).
