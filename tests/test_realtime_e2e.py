@@ -225,9 +225,12 @@ def test_line_noise_is_counted_and_safe(virtual, tmp_path):
 def test_port_closed_mid_run(virtual, tmp_path):
     rig = virtual("--pose", *START1, "--speed", "4", log=False)
     out = tmp_path / "run"
+    # a 2 s heartbeat (500 ms of wall time at 4x): the default 300 ms is 75 ms of wall time,
+    # which a loaded machine's scheduling can eat between the Ctrl-C and the STOP (the rig then
+    # stops on its heartbeat instead: failed once under the full suite)
     host = subprocess.Popen([*CLI, "run", "paper-test1", "--port", rig.port, "--out",
-                             str(out), "--home", *START1], stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True)
+                             str(out), "--home", *START1, "--heartbeat-ms", "2000"],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
         end = time.monotonic() + 60
         while time.monotonic() < end and not (out / "telemetry.csv").exists():
