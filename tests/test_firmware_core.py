@@ -577,6 +577,34 @@ def _counts_sequence(c_ref, rng):
     return np.floor(c_ref + off).astype(np.int64)
 
 
+class _StreamHost:
+    """Requests to a core answered by ACK, and a stream_plan sent ahead of its ticks."""
+
+    def __init__(self, core):
+        self.core, self.seq = core, 0
+
+    def check(self):
+        for fr in P.FrameParser().feed(self.core.tx()):
+            assert fr.name == "ACK", fr
+
+    def send(self, name, **f):
+        self.core.rx(P.encode_frame(name, self.seq, **f))
+        self.seq += 1
+        self.core.poll()
+        self.core.tick(np.zeros(4, np.int64))
+        self.core.poll()
+        self.check()
+
+    def stream(self, sp, first, sent):
+        if sent < len(sp["c_ref"]) and self.core.core.ctl.q_count < P.QUEUE_POINTS - P.STREAM_K:
+            f = P.stream_fields(first=first, i=sent, **sp)
+            self.core.rx(P.encode_frame("STREAM_POINTS", self.seq, **f))
+            self.seq += 1
+            self.core.poll()
+            return sent + f["count"]
+        return sent
+
+
 def test_pi_equals_numba_controller():
     """Same counts, same reference (streamed as counts from the plan's encoder_lengths):
     the duties are equal levels except where float32 arithmetic moves u across a rounding
@@ -593,23 +621,13 @@ def test_pi_equals_numba_controller():
     crc = core.configure(cfg)
     zero = np.zeros(4, np.int64)
     core.tick(zero)
-    seq = 0
-
-    def send(name, **f):
-        nonlocal seq
-        core.rx(P.encode_frame(name, seq, **f))
-        seq += 1
-        core.poll()
-        core.tick(zero)
-        core.poll()
-        for fr in P.FrameParser().feed(core.tx()):
-            assert fr.name == "ACK", fr
-
+    host = _StreamHost(core)
+    sp = dict(c_ref=c_ref)
     p0 = sc.trajectory_spec["start"]
-    send("HOME", x=p0[0], y=p0[1], theta=p0[2])
-    send("ARM", config_crc=crc)
+    host.send("HOME", x=p0[0], y=p0[1], theta=p0[2])
+    host.send("ARM", config_crc=crc)
     start = core.tick_count + 1
-    sent = 0
+    sent = host.stream(sp, start, 0)
     duty_c = np.zeros((K, 4), np.int64)
     # a float64 replica of the law (levels per count) to locate the ties
     kp = np.array([c["kp"] for c in cfg["cables"]])
@@ -617,35 +635,15 @@ def test_pi_equals_numba_controller():
     integ = np.zeros(4)
     u64 = np.zeros((K, 4))
     while core.tick_count < start:  # hold (counts at the reference: nothing integrates)
-        if sent < K:
-            n = min(P.STREAM_K, K - sent)
-            pts = np.zeros((P.STREAM_K, 4))
-            pts[:n] = c_ref[sent:sent + n]
-            core.rx(P.encode_frame("STREAM_POINTS", seq, start_tick=start + sent, count=n,
-                                   flags=1 if sent + n == K else 0, ref=pts.ravel(),
-                                   ff=np.zeros(12), tension=[0, 0, 0], iset=np.zeros(3)))
-            seq += 1
-            sent += n
-            core.poll()
         core.tick(zero)
         core.poll()
-        core.tx()
+        sent = host.stream(sp, start, sent)
     ctrl.reset()
     for k in range(K):
-        if sent < K and core.core.ctl.q_count < P.QUEUE_POINTS - P.STREAM_K:
-            n = min(P.STREAM_K, K - sent)
-            pts = np.zeros((P.STREAM_K, 4))
-            pts[:n] = c_ref[sent:sent + n]
-            core.rx(P.encode_frame("STREAM_POINTS", seq, start_tick=start + sent, count=n,
-                                   flags=1 if sent + n == K else 0, ref=pts.ravel(),
-                                   ff=np.zeros(12), tension=[0, 0, 0], iset=np.zeros(3)))
-            seq += 1
-            sent += n
-            core.poll()
+        sent = host.stream(sp, start, sent)
         pwm, en = core.tick(counts[k])
         core.poll()
-        for fr in P.FrameParser().feed(core.tx()):
-            assert fr.name == "ACK", fr
+        host.check()
         assert en == 1, (k, core.state)
         duty_c[k] = pwm
         e = c_ref[k] - counts[k]
@@ -735,34 +733,6 @@ def test_tension_law_equals_numba_controller():
     assert diff.sum() <= 0.002 * diff.size, diff.sum()
     print(f"tension law: {diff.size} duties ({int(held.sum())} ticks with a held cable), "
           f"{int(diff.sum())} differ by one level")
-
-
-class _StreamHost:
-    """Requests to a core answered by ACK, and a stream_plan sent ahead of its ticks."""
-
-    def __init__(self, core):
-        self.core, self.seq = core, 0
-
-    def check(self):
-        for fr in P.FrameParser().feed(self.core.tx()):
-            assert fr.name == "ACK", fr
-
-    def send(self, name, **f):
-        self.core.rx(P.encode_frame(name, self.seq, **f))
-        self.seq += 1
-        self.core.poll()
-        self.core.tick(np.zeros(4, np.int64))
-        self.core.poll()
-        self.check()
-
-    def stream(self, sp, first, sent):
-        if sent < len(sp["c_ref"]) and self.core.core.ctl.q_count < P.QUEUE_POINTS - P.STREAM_K:
-            f = P.stream_fields(first=first, i=sent, **sp)
-            self.core.rx(P.encode_frame("STREAM_POINTS", self.seq, **f))
-            self.seq += 1
-            self.core.poll()
-            return sent + f["count"]
-        return sent
 
 
 # ---- the on-board trapezoid and IK against the host's plan ----------------------------------
