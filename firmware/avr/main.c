@@ -141,11 +141,18 @@ ISR(TIMER1_COMPA_vect, ISR_NOBLOCK)
     hal_wake = 1;
     cli();
     {
-        uint16_t took = TCNT1; /* counts since the compare match (CTC cleared the counter) */
-        if (TIFR1 & _BV(OCF1A)) {
+        /* counts since the compare match (CTC cleared the counter); the flag before and
+         * after, so that a match between the two reads is not taken for a whole period */
+        uint8_t before = (uint8_t)(TIFR1 & _BV(OCF1A));
+        uint16_t now = TCNT1;
+        uint8_t after = (uint8_t)(TIFR1 & _BV(OCF1A));
+        uint16_t took = now;
+        if (before || after) {
+            /* late: a whole period more (one at most: a late tick runs the next at once);
+             * the match just now: the period itself */
+            uint32_t t = (uint32_t)OCR1A + 1u + (before ? now : 0u);
+            took = t > 0xFFFFu ? 0xFFFFu : (uint16_t)t;
             cs_tick_late++;
-            took = (uint16_t)(took + OCR1A + 1u); /* a whole period more (one at most: a
-                                                      late tick runs the next at once) */
         }
         if (--peak_left == 0u) {
             peak_left = tick_hz;
@@ -181,8 +188,8 @@ static void tick_set_hz(uint16_t hz)
     OCR1A = (uint16_t)top;
     if (TCNT1 > OCR1A)
         TCNT1 = 0;
+    tick_hz = hz; /* the tick reads it (its window): written whole */
     sei();
-    tick_hz = hz;
 }
 
 static void tick_init(void)
@@ -212,8 +219,12 @@ static uint16_t read16(volatile uint16_t *p)
 
 static void report_layer_status(void)
 {
-    uint16_t a = read16(&cs_tick_peak[0]), b = read16(&cs_tick_peak[1]);
-    uint16_t peak = a > b ? a : b;
+    uint16_t a, b, peak;
+    cli(); /* both windows of one moment (the tick rolls them over) */
+    a = cs_tick_peak[0];
+    b = cs_tick_peak[1];
+    sei();
+    peak = a > b ? a : b;
     uint16_t us = tick_slow ? (peak > 0x3FFFu ? 0xFFFFu : (uint16_t)(peak * 4u))
                             : (uint16_t)(peak / 2u);
     cs_core_set_layer_status(&core, cs_reset_cause, read16(&hal_uart_rx_overrun),

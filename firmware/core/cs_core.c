@@ -1381,7 +1381,8 @@ static void telemetry(cs_core_t *c, const cs_inputs_t *in)
  * but for the tension-held cable (k->tension = c: cable c - 1) a PI on its current error,
  * iset - i, with the host's feed-forward R iset + Ke N rate in ff (levels), the same
  * conditional integration and saturation (cs_pi_step on A instead of counts). Back from the
- * current loop, the PI starts from the last level (bumpless: integ = (pwm - kp e - ff) / ki).
+ * current loop, the PI starts from the last level (integ = (pwm - kp e - ff) / ki: the first
+ * level is pwm + ki e, one tick's integral from it, as control/controller.py's transfer).
  *
  * The sense resistor shows |i| only. Its direction: that of the voltage left over the
  * back-EMF in the last period, V - Ke N w, in levels pwm - bemf * delta (the motor's L/R is
