@@ -169,3 +169,34 @@ def test_a_run_streams_the_scenarios_plan():
     assert np.all(plain["tension"] == 0) and np.all(plain["ff"] == 0)
     with pytest.raises(ScenarioError, match="needs reference = \"stream\""):
         sc.with_(reference="onboard")
+
+
+@pytest.mark.parametrize("argv, opt", [
+    (["--controller", "pi", "--plan", "pi+ff"], "--plan"),
+    (["--controller", "firmware", "--plan", "pi+ff"], "--plan"),
+    (["--controller", "firmware", "--reference", "sideways"], "--reference"),
+], ids=["plan-without-firmware", "plan-on-board", "bad-reference"])
+def test_cli_simulate_names_the_option(tmp_path, capsys, monkeypatch, argv, opt):
+    monkeypatch.setattr("sys.argv", ["cablescaffold", "simulate", "paper-test1", *argv,
+                                     "--no-figures", "--out", str(tmp_path / "o")])
+    with pytest.raises(SystemExit) as info:
+        main()
+    assert info.value.code == 2
+    err = capsys.readouterr().err
+    assert err.startswith(f"error: {opt}: ") and "Traceback" not in err, err
+
+
+def test_a_plan_on_board_is_refused_before_the_port(tmp_path):
+    """run: a scenario that streams a feed-forward plan, asked on board, is refused naming
+    the flag, before any port is opened; without a flag the scenario's reference is used."""
+    from cablescaffold.realtime.run import RunError, run_scenario
+
+    d = load_scenario("paper-test1").to_dict()
+    d["controller"] |= {"type": "firmware", "reference": "stream", "plan": "pi+ff"}
+    sc = scenario_from_dict(d)
+    with pytest.raises(RunError, match="--onboard: controller.plan") as info:
+        run_scenario(sc, "/dev/no-such-port-cs", tmp_path / "o", mode="onboard")
+    assert info.value.field == "--onboard"
+    # mode None takes the scenario's "stream": it gets as far as the port
+    with pytest.raises(Exception, match="no-such-port-cs"):
+        run_scenario(sc, "/dev/no-such-port-cs", tmp_path / "o", mode=None)

@@ -201,6 +201,9 @@ def test_run_in_simavr_matches_simulate(fil_rig, tmp_path, simulated, mode, spee
         assert m["rms_error"][k] == pytest.approx(sim_meas["rms_error"][k], rel=RTOL), k
     for k, v in sim_res.metrics["current"]["rms"].items():
         assert m["current"]["rms"][k] == pytest.approx(v, rel=RTOL), k
+    st = cli("status", "--port", rig.port, "--scenario", "paper-test1", "--heartbeat-ms", "2000",
+             timeout=60).stdout
+    assert "control tick: the longest of the last 1-2 s" in st and "of the 5000 us period" in st
     rig.stop()
     s = json.loads((rig.log / "rig.json").read_text())
     assert s["backend"] == "simavr" and s["firmware_counters"]["resets"] == 0

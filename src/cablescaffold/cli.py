@@ -334,7 +334,8 @@ def simulate(
             sc = sc.with_(**changes)
         except InputError as exc:  # name the option, not the file's key
             key = str(exc.field).rpartition(".")[2]
-            opt = f"--{key}" if key in ("reference", "plan") else "--controller"
+            opt = f"--{key}" if key in ("reference", "plan") and key in changes \
+                else "--controller"
             raise UsageError(f"{opt}: {exc}", opt) from None
     from .sim import simulate as run
 
@@ -706,7 +707,7 @@ def rig_status(port: PortOpt, scenario: CfgScenarioOpt = "paper-test1",
     if peak:  # the layer measures it (the AVR: timer 1); a host build reports 0
         period = 1e6 / float(cfg["rig"]["rate_hz"]) if st["configured"] else None
         share = f" ({100 * peak / period:.0f} % of the {period:.0f} us period at " \
-                f"'{scenario}''s rate)" if period and out["config_matches"] else ""
+                f"the rate of '{scenario}')" if period and out["config_matches"] else ""
         typer.echo(f"  control tick: the longest of the last 1-2 s {peak} us{share}")
     typer.echo("  counters: " + ", ".join(f"{k} {v}" for k, v in c.items() if v))
 
@@ -757,9 +758,9 @@ def rig_run(
     port: PortOpt,
     out: Annotated[Path, typer.Option("--out", help="Folder for timeseries.csv, "
                                       "metrics.json, the telemetry and the session log.")],
-    onboard: Annotated[bool, typer.Option(
+    onboard: Annotated[bool | None, typer.Option(
         "--onboard/--stream", help="The firmware's own trapezoid (MOVE), or the host's plan "
-        "streamed as cord set points.")] = True,
+        "streamed as cord set points (default: the scenario's controller.reference).")] = None,
     home_pose: Annotated[tuple[str, str, str] | None, typer.Option(
         "--home", help="First configure and home the rig at X Y THETA (the scenario's "
         "start).")] = None,
@@ -788,7 +789,8 @@ def rig_run(
         task = bar.add_task(f"running {scenario}", total=1.0)
         progress = lambda f: bar.update(task, completed=f)  # noqa: E731
     try:
-        rr = run_scenario(scenario, port, out, mode="onboard" if onboard else "stream",
+        rr = run_scenario(scenario, port, out,
+                          mode=None if onboard is None else "onboard" if onboard else "stream",
                           home=home_xyz, force=force, progress=progress,
                           heartbeat_ms=heartbeat_ms, ferr_limit=ferr_limit)
     except RunInterrupted as exc:

@@ -103,6 +103,12 @@ def config_from_params(rig, params, *, heartbeat_ms: int = 300, decimation: int 
     -------
     dict
         ``{"rig": CONFIG_RIG fields, "cables": [CONFIG_CABLE fields, ...]}``.
+
+    Raises
+    ------
+    ValueError
+        A rig of other than the firmware's 4 cables; active damping (``kdi``) the firmware
+        does not have (scenarios check both before: ``controller.type = "firmware"``).
     """
     n = rig.n
     if n != P.CABLES:

@@ -608,10 +608,13 @@ class RigConsole:
                                                                      self.rig.attachments):
             self._refuse(f"run: scenario '{sc.name}' is for rig '{sc.rig.name}', this console "
                          f"drives '{self.rig.name}'", "scenario")
-        onboard_ok = sc.trajectory_spec.get("type") == "trapezoid"
+        onboard_ok = sc.trajectory_spec.get("type") == "trapezoid" and sc.plan == "pi"
         if mode is None:
             mode = "onboard" if onboard_ok else "stream"
         V.choice("mode", mode, ("onboard", "stream"), error=ConsoleRefused)
+        if mode == "onboard" and sc.plan != "pi":
+            self._refuse(f"run: scenario '{sc.name}' streams the plan of {sc.plan} (its "
+                         "feed-forward): choose stream", "mode")
         if mode == "onboard" and not onboard_ok:
             self._refuse(f"run: scenario '{sc.name}' is a {sc.trajectory_spec.get('type')} "
                          "motion: only a trapezoid runs on board; choose stream", "mode")

@@ -36,7 +36,7 @@ from pathlib import Path
 import numpy as np
 
 from .. import protocol as P
-from ..errors import InputError
+from ..errors import InputError, ScenarioError
 from .session import (
     FAULT_NAMES,
     STATE_NAMES,
@@ -305,7 +305,7 @@ def run_metrics(res, extra: dict) -> dict:
 
 def firmware_end_status(sess: Session, rate_hz: float) -> dict | None:
     """The firmware's counters at a run's end (STATUS_REPLY's, for metrics.json), with the
-    longest control tick of the last second as a share of the period (``tick_peak_share``,
+    longest control tick of the last 1 to 2 s as a share of the period (``tick_peak_share``,
     None when the layer does not measure it); None when the rig does not answer."""
     try:
         c = dict(sess.status()["counters"])
@@ -330,7 +330,8 @@ def finish_run(sc, ref, cfg, crc: int, frames: list, tick0, start, status: str, 
         tick0 = int(frames[-1][1]["tick"]) + 1 if frames else 0
     res = result_from_telemetry(sc, ref, cfg, frames, int(tick0), start,
                                 status="ok" if status == "ok" else status)
-    info = {"mode": mode, "port": port, "scenario_source": sc.source or sc.name,
+    info = {"mode": mode, "plan": sc.plan, "port": port,
+            "scenario_source": sc.source or sc.name,
             "home_pose": start.tolist(), "run_status": status, "message": message,
             "config_crc": crc, "tick0": int(tick0), "ticks_planned": K + 1,
             "telemetry": telemetry | {"in_run": int(res.t.size),
@@ -480,7 +481,7 @@ def follow_motion(sess: Session, sc, ref, stream, mode: str, frames, K: int, mot
             return motion
 
 
-def run_scenario(scenario, port: str, out, mode: str = "onboard", home=None,
+def run_scenario(scenario, port: str, out, mode: str | None = "onboard", home=None,
                  force: bool = False, progress=None, heartbeat_ms: int = DEFAULT_HEARTBEAT_MS,
                  ferr_limit: float = DEFAULT_FERR_LIMIT, echo=None,
                  timeout: float = 0.25) -> RunResult:
@@ -493,7 +494,8 @@ def run_scenario(scenario, port: str, out, mode: str = "onboard", home=None,
     port : str
         pyserial URL of the board or the virtual rig.
     out : str or Path
-    mode : {"onboard", "stream"}
+    mode : {"onboard", "stream"} or None
+        None: the scenario's ``controller.reference``.
     home : (x, y, theta), optional
         Configure and home the rig here first (it must be the scenario's start). Without
         it the rig must be homed already (``cablescaffold home``) with this scenario's
@@ -521,9 +523,15 @@ def run_scenario(scenario, port: str, out, mode: str = "onboard", home=None,
     from ..model.workspace import check_motion
     from ..sim.scenario import load_scenario
 
+    base = load_scenario(scenario)
+    if mode is None:  # the scenario's own (controller.reference)
+        mode = base.reference
     if mode not in ("onboard", "stream"):
         raise InputError(f"mode: onboard or stream, got {mode!r}", "mode")
-    sc = load_scenario(scenario).with_(controller="firmware", reference=mode)
+    try:
+        sc = base.with_(controller="firmware", reference=mode)
+    except ScenarioError as exc:  # e.g. a feed-forward plan on board: name the flag
+        raise RunError(f"--{mode}: {exc}", f"--{mode}") from None
     rig = sc.rig
     out = Path(out)
     cfg, crc, ctrl, ref = rig_config(sc, heartbeat_ms=heartbeat_ms, ferr_limit=ferr_limit)

@@ -14,7 +14,9 @@ decode into (:func:`~cablescaffold.firmware_host.config_from_params`, from the s
 :class:`~cablescaffold.packs.ControllerParams` the numba controller runs on), is homed at the
 start pose and armed by protocol frames, and follows either its own MOVE (the paper's
 on-board trapezoid and float32 inverse kinematics) or the host's plan streamed as cord set
-points in counts, with a heartbeat as a host would send it. A frame the core refuses, or a
+points in counts (with the plan's feed-forward in PWM levels and, for ``controller.plan =
+"pi+ff+tension"``, the tension-held cable and its current set point), with a heartbeat as a
+host would send it. A frame the core refuses, or a
 fault it latches, ends the run with :class:`FirmwareRunError` naming it.
 """
 
