@@ -14,25 +14,15 @@ import math
 import numpy as np
 from numba import njit
 
+# the chord of a cable at a pose: defined with the cable (model/cable.py), used here
+from .cable import cable_geometry
+
 # as in statics: feasibility tolerance on tensions (N) and relative null-space threshold
 TENSION_TOL = 1e-9
 NULL_RTOL = 1e-10
 
 METHOD_CODES = {"min": 0, "mid": 1, "closest": 2}
 
-
-@njit(cache=True, error_model="numpy", inline="always")
-def cable_geometry(anchors, attachments, i, x, y, c, s):
-    """Geometry of cable ``i`` at pose (x, y) with ``c, s = cos, sin(theta)``: the attachment
-    offset ``R c_i`` (ox, oy), m, the length l, m, and the unit vector towards the anchor
-    (ux, uy). The one per-pose implementation of the cable geometry: statics and the plant
-    both call it."""
-    ox = c * attachments[i, 0] - s * attachments[i, 1]
-    oy = s * attachments[i, 0] + c * attachments[i, 1]
-    dx = anchors[i, 0] - (x + ox)
-    dy = anchors[i, 1] - (y + oy)
-    li = math.sqrt(dx * dx + dy * dy)
-    return ox, oy, li, dx / li, dy / li
 
 
 @njit(error_model="numpy", inline="always")
@@ -249,6 +239,43 @@ def tensions4_batch(poses, wrenches, anchors, attachments, lo, hi, method, prevs
                 H[k, i] = h[i]
             interval[k, 0] = a
             interval[k, 1] = b
+
+
+@njit(cache=True, error_model="numpy")
+def tensions4_batch_w(Ws, wrenches, los, his, method, prevs, T, H, feasible, closure, reason,
+                      interval, margin):
+    """:func:`tensions4_pose` over N given structure matrices ``Ws`` (N, 3, 4) with bounds
+    per pose ``los, his`` (N, 4), N (sagging cables: their directions at the platform are
+    not the chords; :mod:`cablescaffold.model.equilibrium`); outputs as
+    :func:`tensions4_batch` (all full size)."""
+    N = Ws.shape[0]
+    W = np.empty((3, 4))
+    t = np.empty(4)
+    h = np.empty(4)
+    wk = np.empty(3)
+    pk = np.zeros(4)
+    lo = np.empty(4)
+    hi = np.empty(4)
+    for k in range(N):
+        for r in range(3):
+            wk[r] = wrenches[k, r]
+            for i in range(4):
+                W[r, i] = Ws[k, r, i]
+        for i in range(4):
+            lo[i] = los[k, i]
+            hi[i] = his[k, i]
+            if method == 2:
+                pk[i] = prevs[k, i]
+        f, c, r_, a, b, m = tensions4_pose(W, wk, lo, hi, method, pk, t, h)
+        feasible[k] = f
+        closure[k] = c
+        reason[k] = r_
+        margin[k] = m
+        for i in range(4):
+            T[k, i] = t[i]
+            H[k, i] = h[i]
+        interval[k, 0] = a
+        interval[k, 1] = b
 
 
 @njit(cache=True, error_model="numpy")

@@ -14,9 +14,9 @@ list of ``n`` numbers)::
 
     name = "my-rig"
     [frame]     width, height
-    [platform]  mass, inertia, width, height
-    [cables]    anchors, attachments, stiffness, damping, t_min, t_max (optional),
-                breaking_load (optional)
+    [platform]  mass, inertia, width, height, wind_area, drag_coefficient (optional)
+    [cables]    anchors, attachments, stiffness (or EA), damping, t_min, t_max (optional),
+                breaking_load, model, mass_per_length, diameter, safety_factor (optional)
     [winch]     pulley_radius, pulley_inertia, viscous_damping, dry_friction, gear_ratio
     [motor]     resistance, inductance, torque_constant, back_emf_constant, rotor_inertia,
                 torque_limit, rated_speed (optional)
@@ -27,7 +27,12 @@ list of ``n`` numbers)::
 Optional keys left out are derived, and not written back: ``cables.t_max`` (motor torque limit
 * N / r), ``cables.breaking_load`` (unrated: infinite, the design check reports the cord as not
 rated), ``motor.rated_speed`` (the no-load speed at the bridge's output, (supply - drop) / Ke:
-above it the motor cannot run at all) and ``driver.bridges_parallel`` (1).
+above it the motor cannot run at all), ``driver.bridges_parallel`` (1), ``cables.model``
+(``"straight"``), ``cables.mass_per_length`` (0), ``cables.diameter`` (0: not given) and
+``platform.wind_area`` (0) and ``platform.drag_coefficient`` (1.2),
+``cables.safety_factor`` (not checked: the statics bound tensions by ``t_max`` alone; given,
+by ``min(t_max, breaking_load / safety_factor)``, :attr:`Rig.tension_limit`). The key
+``cables.EA`` is another name of ``cables.stiffness`` (give one of them).
 
 A comment on the same line as a value (or full-line comments just above it) is kept as that
 value's note: where it comes from and why. ``cablescaffold rig show --toml`` writes them back.
@@ -111,6 +116,11 @@ SCHEMA: dict[str, dict[str, Field]] = {
         "inertia": Field("float", "kg*m^2", "platform inertia I_p about its centre"),
         "width": Field("float", "m", "platform length b (x extent at theta = 0)"),
         "height": Field("float", "m", "platform height a (y extent at theta = 0)"),
+        "wind_area": Field("float", "m^2", "area the wind acts on, in-plane projection of "
+                           "the platform, its load and its people (default: 0, no wind load)",
+                           check="nonneg", required=False),
+        "drag_coefficient": Field("float", "1", "drag coefficient of that area (default: "
+                                  "1.2, a bluff plate)", required=False),
     },
     "cables": {
         "anchors": Field("points", "m", "frame anchor of each cable, frame coordinates"),
@@ -128,6 +138,24 @@ SCHEMA: dict[str, dict[str, Field]] = {
         "breaking_load": Field(
             "float", "N", "breaking load of the cord (default: unrated, not checked)",
             per_cable=True, required=False,
+        ),
+        "model": Field(
+            "str", "", "cable model: 'straight' (elastic, massless, along the chord) or "
+            "'catenary' (elastic, sagging under its own weight; Irvine) (default: straight)",
+            per_cable=True, check="choice", choices=("straight", "catenary"), required=False,
+        ),
+        "mass_per_length": Field(
+            "float", "kg/m", "mass per unstrained length of the cable (default: 0, massless)",
+            per_cable=True, check="nonneg", required=False,
+        ),
+        "diameter": Field(
+            "float", "m", "nominal cable diameter (default: not given, 0)", per_cable=True,
+            check="nonneg", required=False,
+        ),
+        "safety_factor": Field(
+            "float", "1", "design factor of the cable: no tension above breaking_load / "
+            "safety_factor (default: not checked by the statics)", per_cable=True,
+            check="ge1", required=False,
         ),
     },
     "winch": {
@@ -236,6 +264,18 @@ class Rig:
     rated_speed : ndarray, shape (n,), rad/s, at the motor shaft
     bridges_parallel : ndarray of int, shape (n,)
         H-bridges with outputs in parallel per motor (``current_limit`` is their total).
+    wind_area : float, m^2
+        In-plane area the wind acts on (platform, load, people; 0: no wind load).
+    drag_coefficient : float
+        Drag coefficient of that area.
+    cable_model : tuple of str, length n
+        ``"straight"`` or ``"catenary"`` (:mod:`cablescaffold.model.cable`).
+    mass_per_length : ndarray, shape (n,), kg/m
+        Mass per unstrained length of each cable.
+    diameter : ndarray, shape (n,), m
+        Nominal cable diameter (0: not given).
+    safety_factor : ndarray, shape (n,)
+        Design factor of each cable (1 when not given: see :attr:`tension_limit`).
     defaulted : frozenset of str
         ``"section.key"`` of the optional values derived because the file leaves them out
         (not written back by :func:`rig_to_dict`).
@@ -284,6 +324,12 @@ class Rig:
     breaking_load: np.ndarray = None
     rated_speed: np.ndarray = None
     bridges_parallel: np.ndarray = None
+    wind_area: float = 0.0
+    drag_coefficient: float = 1.2
+    cable_model: tuple = ()
+    mass_per_length: np.ndarray = None
+    diameter: np.ndarray = None
+    safety_factor: np.ndarray = None
     defaulted: frozenset = frozenset()
 
     # ---- derived quantities (cheap, computed on access) ----
@@ -291,6 +337,44 @@ class Rig:
     def n(self) -> int:
         """Number of cables."""
         return int(self.anchors.shape[0])
+
+    @property
+    def cable_codes(self) -> np.ndarray:
+        """Cable model of each cable as :mod:`~cablescaffold.model.cable`'s code
+        (0 straight, 1 catenary), shape (n,), int64."""
+        from .cable import MODELS
+
+        return np.array([MODELS.index(m) for m in self.cable_model], dtype=np.int64)
+
+    @property
+    def sagging(self) -> bool:
+        """True when a cable is a catenary with weight (its shape and forces depend on its
+        tension): kinematics, statics, planning and the plant then solve the catenary."""
+        return any(m == "catenary" and mu > 0.0
+                   for m, mu in zip(self.cable_model, self.mass_per_length, strict=True))
+
+    @property
+    def cable_weight(self) -> np.ndarray:
+        """Weight per unstrained length of each cable, ``mass_per_length * g``, shape (n,),
+        N/m (zero for straight cables: their mass is not modelled)."""
+        on = np.array([m == "catenary" for m in self.cable_model])
+        return np.where(on, self.mass_per_length * GRAVITY, 0.0)
+
+    @property
+    def working_load(self) -> np.ndarray:
+        """Largest tension the cable's design factor allows, ``breaking_load /
+        safety_factor``, shape (n,), N (inf when no safety factor is given)."""
+        if "cables.safety_factor" in self.defaulted:
+            return np.full(self.n, np.inf)
+        return self.breaking_load / self.safety_factor
+
+    @property
+    def tension_limit(self) -> np.ndarray:
+        """Upper tension bound of the statics, workspace and planning: ``t_max``, and the
+        working load where a safety factor is given, shape (n,), N."""
+        if "cables.safety_factor" in self.defaulted:
+            return self.t_max
+        return np.minimum(self.t_max, self.working_load)
 
     @property
     def winch_inertia(self) -> np.ndarray:
@@ -415,6 +499,7 @@ _ATTR: dict[tuple[str, str], str] = {
     ("platform", "width"): "platform_width",
     ("platform", "height"): "platform_height",
     ("encoder", "location"): "encoder_location",
+    ("cables", "model"): "cable_model",
 }
 for _sec, _fields in SCHEMA.items():
     for _key in _fields:
@@ -645,6 +730,22 @@ def _check_distinct(name: str, pts: np.ndarray, tol: float, what: str) -> None:
                 )
 
 
+def _ea_alias(data: dict, notes: dict | None) -> tuple[dict, dict | None]:
+    """``cables.EA`` read as ``cables.stiffness`` (the symbol of the cable literature); both
+    given is refused. The caller's dicts are not changed."""
+    cables = data.get("cables")
+    if not isinstance(cables, dict) or "EA" not in cables:
+        return data, notes
+    if "stiffness" in cables:
+        raise RigError("cables.EA: give the axial stiffness once, as cables.EA or as "
+                       "cables.stiffness, not both", "cables.EA")
+    cables = {("stiffness" if k == "EA" else k): v for k, v in cables.items()}
+    data = {**data, "cables": cables}
+    if notes and "cables.EA" in notes:
+        notes = {("cables.stiffness" if k == "cables.EA" else k): v for k, v in notes.items()}
+    return data, notes
+
+
 def rig_from_dict(data: dict, source: str = "", notes: dict | None = None) -> Rig:
     """Validate a rig description given as nested dicts (the parsed TOML).
 
@@ -676,6 +777,7 @@ def rig_from_dict(data: dict, source: str = "", notes: dict | None = None) -> Ri
             known = ", ".join([*TOP_LEVEL, *SCHEMA])
             raise RigError(f"unknown key '{V.clip(key)}' at top level (known: {known})",
                            key)
+    data, notes = _ea_alias(data, notes)
     if "name" in data:
         V.string("name", data["name"], error=RigError, max_len=MAX_NAME)
     if "description" in data:
@@ -782,7 +884,8 @@ def rig_from_dict(data: dict, source: str = "", notes: dict | None = None) -> Ri
     for (sec, key), make in _OPTIONAL_DEFAULTS.items():
         attr = _ATTR[(sec, key)]
         if attr not in values:
-            values[attr] = _readonly(make(values))
+            made = make(values)
+            values[attr] = made if isinstance(made, tuple | float) else _readonly(made)
             defaulted.add(f"{sec}.{key}")
 
     known_notes = {f"{s}.{k}" for s, fs in SCHEMA.items() for k in fs} | set(TOP_LEVEL)
@@ -807,6 +910,12 @@ _OPTIONAL_DEFAULTS = {
     ("motor", "rated_speed"): lambda v: ((v["supply_voltage"] - v["voltage_drop"])
                                          / v["back_emf_constant"]),
     ("driver", "bridges_parallel"): lambda v: np.ones(v["stiffness"].shape, dtype=int),
+    ("cables", "model"): lambda v: ("straight",) * v["stiffness"].shape[0],
+    ("platform", "wind_area"): lambda v: 0.0,
+    ("platform", "drag_coefficient"): lambda v: 1.2,
+    ("cables", "mass_per_length"): lambda v: np.zeros(v["stiffness"].shape),
+    ("cables", "diameter"): lambda v: np.zeros(v["stiffness"].shape),
+    ("cables", "safety_factor"): lambda v: np.ones(v["stiffness"].shape),
 }
 
 

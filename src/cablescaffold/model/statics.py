@@ -24,7 +24,7 @@ positive null-space vector exists.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -57,6 +57,8 @@ REASONS = {
     3: "a cable is forced above t_max (no redundancy left to relieve it)",
     4: "singular structure matrix: the cables cannot balance the wrench at this pose",
     5: "no solution of the tension program",
+    6: "a cable cannot hold the pose: no catenary through its anchor and attachment carries "
+       "the tension the platform needs (it would hang slack)",
 }
 
 
@@ -146,6 +148,11 @@ class TensionResult:
         ``max over solutions of min_i min(t_i - t_min_i, t_max_i - t_i)``; negative where
         infeasible (by how much the bounds are missed).
     method : str
+    cables : CableStates or None
+        For a rig with sagging cables, every cable's unstrained length, chord, end tensions,
+        sag and end angles at the solution (:mod:`cablescaffold.model.equilibrium`); None
+        for straight cables (:func:`cablescaffold.model.equilibrium.solve_inverse` gives
+        them for any rig).
     """
 
     tensions: np.ndarray
@@ -157,6 +164,7 @@ class TensionResult:
     null_vector: np.ndarray
     margin: np.ndarray
     method: str
+    cables: object = None
 
     @property
     def slack_cables(self) -> list:
@@ -176,8 +184,11 @@ class TensionResult:
 
 
 def _bounds(rig: Rig, t_min, t_max) -> tuple[np.ndarray, np.ndarray]:
+    """The tension bounds (n,), N: the rig's (``t_min`` and :attr:`Rig.tension_limit`, the
+    torque limit and the cable's working load) unless given."""
     lo = rig.t_min if t_min is None else np.broadcast_to(np.asarray(t_min, float), (rig.n,))
-    hi = rig.t_max if t_max is None else np.broadcast_to(np.asarray(t_max, float), (rig.n,))
+    hi = (rig.tension_limit if t_max is None
+          else np.broadcast_to(np.asarray(t_max, float), (rig.n,)))
     lo, hi = np.ascontiguousarray(lo, float), np.ascontiguousarray(hi, float)
     if np.any(~np.isfinite(lo)) or np.any(np.asarray(hi) <= lo):
         raise InputError("t_min/t_max: need finite t_min < t_max for every cable", "t_min")
@@ -236,11 +247,74 @@ def tensions(
     w = np.broadcast_to(w, (*batch, 3))
     prev = None if previous is None else np.broadcast_to(np.asarray(previous, float),
                                                          (*batch, rig.n))
+    if rig.sagging:
+        from .equilibrium import solve_inverse
+
+        eq = solve_inverse(rig, pose, w, method, prev, t_min, t_max)
+        return replace(eq.statics, cables=eq.cables)
+    return _tensions_bounded(rig, pose, w, lo, hi, method, prev)
+
+
+def _tensions_bounded(rig: Rig, pose, w, lo, hi, method, prev) -> TensionResult:
+    """The straight cables' distribution with checked bounds (any batch shape)."""
     if rig.n == 4:
         return _tensions4(rig, pose, w, lo, hi, method, prev)
     if rig.n > 4:
         return _tensions_any(rig, pose, w, lo, hi, method, prev)
     return _tensions3(structure_matrix(rig, pose), w, lo, hi, method)
+
+
+def _tensions_straight(rig: Rig, P, wr, method, prev, t_min, t_max) -> TensionResult:
+    """The distribution with the chords' directions (whatever the cable model): the start of
+    the sagging cables' fixed point, and the straight cables' answer. Flat (N, 3) poses and
+    wrenches."""
+    lo, hi = _bounds(rig, t_min, t_max)
+    return _tensions_bounded(rig, P, wr, lo, hi, method, prev)
+
+
+def _tensions_given(Ws, wr, los, his, method, prev, lo, hi) -> TensionResult:
+    """The distribution for given structure matrices Ws (N, 3, n) with bounds per pose
+    los, his (N, n), N (sagging cables); flat. ``lo, hi`` (n,): the cables' own bounds, for
+    the slack flags' scale."""
+    from .kernels import METHOD_CODES, tensions4_batch_w
+
+    N, _, n = Ws.shape
+    Pr = np.zeros((1, n)) if prev is None else np.ascontiguousarray(prev, float)
+    feasible = np.empty(N, bool)
+    closure = np.empty(N, bool)
+    reason = np.empty(N, np.int64)
+    margin = np.empty(N)
+    interval = np.full((N, 2), np.nan)
+    H = np.full((N, n), np.nan)
+    T = np.empty((N, n))
+    Ws = np.ascontiguousarray(Ws)
+    wr = np.ascontiguousarray(wr, float)
+    if n == 4:
+        tensions4_batch_w(Ws, wr, los, his, METHOD_CODES[method], Pr, T, H, feasible,
+                          closure, reason, interval, margin)
+    elif n > 4:
+        from .tension_lp import tensions_batch_w
+
+        tensions_batch_w(Ws, wr, los, his, METHOD_CODES[method], Pr, True, True, T,
+                         feasible, closure, reason, margin, np.empty(N, np.int64))
+    else:
+        r3 = _tensions3(Ws, wr, los, his, method)
+        return replace(r3, slack=r3.feasible[..., None] & at_lower_bound(r3.tensions, los, hi))
+    return TensionResult(
+        tensions=T, feasible=feasible, wrench_closure=closure,
+        slack=feasible[:, None] & at_lower_bound(T, los, hi), reason=reason,
+        interval=interval, null_vector=H, margin=margin, method=method)
+
+
+def _with_cable_failures(result: TensionResult, failed, code, T, lo, hi) -> TensionResult:
+    """``result`` with the poses where a cable's solve failed (``failed`` (N,) bool) made
+    infeasible with reason ``code``, and the fixed point's tensions ``T`` (N, n)."""
+    feasible = np.asarray(result.feasible) & ~failed
+    reason = np.where(failed, code, result.reason)
+    margin = np.where(failed, np.minimum(result.margin, -TENSION_TOL), result.margin)
+    Tt = np.where(np.isfinite(result.tensions), result.tensions, T)
+    return replace(result, tensions=Tt, feasible=feasible, reason=reason, margin=margin,
+                   slack=feasible[:, None] & np.asarray(result.slack))
 
 
 def _flat4(pose, w):
@@ -311,6 +385,10 @@ def feasibility(rig: Rig, pose, wrench) -> tuple[np.ndarray, ...]:
     """:func:`feasibility4` for any ``n >= 4`` (the exact kernel for four cables, the compiled
     programs of :mod:`~cablescaffold.model.tension_lp` for more): feasible, wrench_closure,
     reason, margin, as the fields of :func:`tensions`, without the tensions."""
+    if rig.sagging:
+        res = tensions(rig, pose, wrench=np.broadcast_to(np.asarray(wrench, float),
+                                                         np.shape(pose)))
+        return res.feasible, res.wrench_closure, res.reason, res.margin
     if rig.n == 4:
         return feasibility4(rig, pose, wrench)
     lo, hi = _bounds(rig, None, None)

@@ -1059,20 +1059,15 @@ def _t_of(Q, tp, x, r, t):
 
 
 @njit(cache=True, error_model="numpy")
-def tensions_batch(poses, wrenches, anchors, attachments, lo, hi, method, prevs, full,
-                   warm, T, feasible, closure, reason, margin, iters):
-    """Tension distribution of an n-cable platform (n >= 4) over poses (N, 3) with wrenches
-    (N, 3); ``prevs`` (N, n) read for method 2 (closest) only, any (1, n) otherwise.
-
-    ``method`` 0 min total tension, 1 max margin ("mid"), 2 closest to ``prevs``. ``full``:
-    compute the tensions (``T`` (N, n)); otherwise only feasibility, closure and margin (a
-    motion check: no minimum-tension program; ``T`` may be a (1, n) placeholder). ``warm``:
-    start each pose from the previous pose's optimal vertices (along a path). Fills
-    feasible, closure (N,) bool, reason (N,) int (statics.REASONS), margin (N,) N, and
-    ``iters`` (N,) int, the iterations spent: null-space active-set iterations, plus one for a
-    pair scan and one per dual-simplex basis on cold poses (0: every warm check held)."""
-    N = poses.shape[0]
-    n = anchors.shape[0]
+def _tensions_core(poses, wrenches, anchors, attachments, given, Ws, lo, hi, los, his, method,
+                   prevs, full, warm, T, feasible, closure, reason, margin, iters):
+    """The body of :func:`tensions_batch` and :func:`tensions_batch_w`: the structure matrix
+    of each pose from the straight cables at ``poses``, or (``given``) ``Ws[k]`` (N, 3, n)
+    with the bounds ``los[k], his[k]`` (N, n) instead of ``lo, hi`` (n,)."""
+    N = wrenches.shape[0]
+    n = lo.shape[0]
+    lo_k = lo.copy()
+    hi_k = hi.copy()
     r = n - 3
     d = r + 1
     m = 2 * n
@@ -1153,8 +1148,17 @@ def tensions_batch(poses, wrenches, anchors, attachments, lo, hi, method, prevs,
     want_warm = warm
     for kp in range(N):
         warm = want_warm and (rate > 0.25 or kp % 16 == 0)
-        structure_matrix_pose(anchors, attachments, poses[kp, 0], poses[kp, 1], poses[kp, 2],
-                              W, L)
+        if given:
+            for a in range(3):
+                for i in range(n):
+                    W[a, i] = Ws[kp, a, i]
+        else:
+            structure_matrix_pose(anchors, attachments, poses[kp, 0], poses[kp, 1],
+                                  poses[kp, 2], W, L)
+        if given:
+            for i in range(n):
+                lo_k[i] = los[kp, i]
+                hi_k[i] = his[kp, i]
         for i in range(3):
             wk[i] = wrenches[kp, i]
         it_used = 0
@@ -1164,13 +1168,13 @@ def tensions_batch(poses, wrenches, anchors, attachments, lo, hi, method, prevs,
         # 1. margin: max s over (lam, s)
         fast = False
         if rank_ok and am_ok:
-            fast, s = _margin_fast(W, wk, lo, hi, am_cab, am_side, d, mark, M, rhs, sol, tm)
+            fast, s = _margin_fast(W, wk, lo_k, hi_k, am_cab, am_side, d, mark, M, rhs, sol, tm)
             fast = fast and s >= -TENSION_TOL
         if rank_ok and am_ok:
             rate = 0.9 * rate + (0.1 if fast else 0.0)
         cold = 0
         if not fast:
-            cold, s, f = _cold_margin(W, wk, lo, hi, G, vv, scan, am_cab, am_side, mark, M,
+            cold, s, f = _cold_margin(W, wk, lo_k, hi_k, G, vv, scan, am_cab, am_side, mark, M,
                                       rhs, sol, tm)
             if cold == 1:
                 am_ok = True
@@ -1186,7 +1190,7 @@ def tensions_batch(poses, wrenches, anchors, attachments, lo, hi, method, prevs,
         elif cold == 1:
             pass
         else:
-            code, any_fixed, below, above, flat_min = _prepare(W, wk, lo, hi, At, V, Q, tp,
+            code, any_fixed, below, above, flat_min = _prepare(W, wk, lo_k, hi_k, At, V, Q, tp,
                                                                Am, bm, Al, Ac, use, fixed, cl)
             if code != 0:
                 feasible[kp] = False
@@ -1262,7 +1266,7 @@ def tensions_batch(poses, wrenches, anchors, attachments, lo, hi, method, prevs,
         if not decided:
             if not ready:
                 code, any_fixed, below, above, flat_min = _prepare(
-                    W, wk, lo, hi, At, V, Q, tp, Am, bm, Al, Ac, use, fixed, cl)
+                    W, wk, lo_k, hi_k, At, V, Q, tp, Am, bm, Al, Ac, use, fixed, cl)
                 ready = True
             if not any_fixed:
                 sc = 0.0
@@ -1306,12 +1310,12 @@ def tensions_batch(poses, wrenches, anchors, attachments, lo, hi, method, prevs,
         # 3. the chosen solution
         if not f or method == 1:
             for i in range(n):
-                t[i] = min(max(tm[i], lo[i]), hi[i]) if f else tm[i]
-        elif method == 0 and warm and al_ok and _min_fast(W, wk, lo, hi, al_cab, al_side, r,
+                t[i] = min(max(tm[i], lo_k[i]), hi_k[i]) if f else tm[i]
+        elif method == 0 and warm and al_ok and _min_fast(W, wk, lo_k, hi_k, al_cab, al_side, r,
                                                           mark, M, rhs, sol, y3, t):
             _basics_of(al_cab, r, mark, mB)
         elif method == 0 and not (ready and any_fixed) and _min_dual(
-                W, wk, lo, hi, mB, mside, isb, dj, Mi, xb3, t, 6 * n, nit) >= 0:
+                W, wk, lo_k, hi_k, mB, mside, isb, dj, Mi, xb3, t, 6 * n, nit) >= 0:
             it_used += nit[0]
             iters[kp] = it_used
             k = 0
@@ -1324,7 +1328,7 @@ def tensions_batch(poses, wrenches, anchors, attachments, lo, hi, method, prevs,
         else:
             if not ready:
                 code, any_fixed, below, above, flat_min = _prepare(
-                    W, wk, lo, hi, At, V, Q, tp, Am, bm, Al, Ac, use, fixed, cl)
+                    W, wk, lo_k, hi_k, At, V, Q, tp, Am, bm, Al, Ac, use, fixed, cl)
                 ready = True
             _lam_of(Q, tp, tm, r, x)
             for j in range(r):
@@ -1374,9 +1378,40 @@ def tensions_batch(poses, wrenches, anchors, attachments, lo, hi, method, prevs,
             _t_of(Q, tp, xl, r, t)
             for j in range(kq):  # cables on a bound: exactly on it
                 i = ws_q[j] // 2
-                t[i] = lo[i] if ws_q[j] % 2 == 0 else hi[i]
+                t[i] = lo_k[i] if ws_q[j] % 2 == 0 else hi_k[i]
             for i in range(n):
-                t[i] = min(max(t[i], lo[i]), hi[i])
+                t[i] = min(max(t[i], lo_k[i]), hi_k[i])
             iters[kp] = it_used
         for i in range(n):
             T[kp, i] = t[i]
+
+
+@njit(cache=True, error_model="numpy")
+def tensions_batch(poses, wrenches, anchors, attachments, lo, hi, method, prevs, full,
+                   warm, T, feasible, closure, reason, margin, iters):
+    """Tension distribution of an n-cable platform (n >= 4) over poses (N, 3) with wrenches
+    (N, 3); ``prevs`` (N, n) read for method 2 (closest) only, any (1, n) otherwise.
+
+    ``method`` 0 min total tension, 1 max margin ("mid"), 2 closest to ``prevs``. ``full``:
+    compute the tensions (``T`` (N, n)); otherwise only feasibility, closure and margin (a
+    motion check: no minimum-tension program; ``T`` may be a (1, n) placeholder). ``warm``:
+    start each pose from the previous pose's optimal vertices (along a path). Fills
+    feasible, closure (N,) bool, reason (N,) int (statics.REASONS), margin (N,) N, and
+    ``iters`` (N,) int, the iterations spent: null-space active-set iterations, plus one for a
+    pair scan and one per dual-simplex basis on cold poses (0: every warm check held)."""
+    n = anchors.shape[0]
+    _tensions_core(poses, wrenches, anchors, attachments, False, np.empty((1, 3, n)), lo, hi,
+                   np.empty((1, n)), np.empty((1, n)), method, prevs, full, warm, T,
+                   feasible, closure, reason, margin, iters)
+
+
+@njit(cache=True, error_model="numpy")
+def tensions_batch_w(Ws, wrenches, los, his, method, prevs, full, warm, T, feasible,
+                     closure, reason, margin, iters):
+    """:func:`tensions_batch` with a given structure matrix per pose, ``Ws`` (N, 3, n), and
+    bounds per pose, ``los, his`` (N, n), N: the distribution for cables whose directions
+    are not their chords (sagging cables, :mod:`cablescaffold.model.equilibrium`)."""
+    n = Ws.shape[2]
+    _tensions_core(np.empty((1, 3)), wrenches, np.empty((n, 2)), np.empty((n, 2)), True, Ws,
+                   los[0].copy(), his[0].copy(), los, his, method, prevs, full, warm, T,
+                   feasible, closure, reason, margin, iters)

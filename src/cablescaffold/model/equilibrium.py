@@ -1,0 +1,719 @@
+"""The platform and its cables in equilibrium: inverse and forward kinematics with the cable
+model of the rig (:mod:`cablescaffold.model.cable`).
+
+For straight cables the geometry and the tensions separate: a pose fixes every cable's
+direction (the chord), the tension distribution (:mod:`cablescaffold.model.statics`) then
+fixes the tensions, and the unstrained lengths are ``l / (1 + T / EA)``. For sagging cables
+they do not: the direction in which a catenary pulls the platform depends on its tension.
+The inverse problem is then solved together with the cables, by a fixed point on the
+platform-end tensions ``T``:
+
+1. start from the straight solution (the chords' directions);
+2. for each cable, the catenary through anchor and attachment that carries ``T_i`` at the
+   platform (:func:`~cablescaffold.model.cable.catenary_for_tension`) gives its direction at
+   the platform and the difference ``T_platform - T_anchor`` (the bounds hold at both ends);
+3. the tension distribution with those directions (min-tension, midpoint or closest; the
+   same programs as the straight case) gives the next ``T``.
+
+Its contraction factor is of the order of ``w L / T`` (the tangent's turn per relative change
+of tension), so a taut steel rope converges to rounding in a handful of iterations; the
+iteration count is reported. The forward problem (unstrained lengths to pose) is a Newton
+iteration on the platform's equilibrium with the cables' end stiffnesses, for either model.
+
+The per-cable results carry the names of the command line's JSON
+(:data:`CABLE_KEYS`): ``unstrained_length``, ``chord_length``, ``tension_platform``,
+``tension_anchor``, ``sag``, ``angle_anchor``, ``angle_platform`` (m, N, rad).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from numba import njit
+
+from ..errors import InputError, KinematicsError
+from .cable import (
+    CATENARY,
+    END_STATE_SIZE,
+    FAILED,
+    OK,
+    catenary_for_tension,
+    end_state,
+    shape_points,
+)
+from .rig import Rig
+
+__all__ = [
+    "CABLE_KEYS",
+    "CableStates",
+    "Equilibrium",
+    "ForwardResult",
+    "solve_inverse",
+    "solve_forward",
+    "cable_states",
+    "unstrained_lengths",
+    "cable_shapes",
+    "MAX_ITER",
+    "TENSION_RTOL",
+]
+
+CABLE_KEYS = ("unstrained_length", "chord_length", "tension_platform", "tension_anchor", "sag",
+              "angle_anchor", "angle_platform")
+
+# Fixed point of the inverse problem: stop when no tension changes by more than this
+# fraction of the largest one (rounding of the distribution itself is near 1e-15); the
+# platform's equilibrium residual is then below 1e-12 of the wrench.
+TENSION_RTOL = 1e-13
+# Iterations allowed; the contraction factor ~ w L / T is 0.01-0.1 for taut ropes (4-15
+# iterations to 1e-13); a pose still moving after this many is reported as not converged.
+MAX_ITER = 60
+# Iterations after which a pose that is still infeasible stops (feasible poses of the built-in
+# rigs converge in 6-8; the verdict of an infeasible one is settled well before 12).
+INFEASIBLE_ITER = 12
+# Reason code of a pose where a cable cannot span its ends at the distribution's tension.
+REASON_CABLE = 6
+REASON_TEXT = ("a cable cannot hold the pose: no catenary through its anchor and attachment "
+               "carries the tension the platform needs (it would hang slack)")
+# Forward problem: Newton on the wrench residual; converged below this fraction of the
+# platform's weight (forces) and of weight * platform size (moments).
+FK_RTOL = 1e-11
+FK_MAX_ITER = 80
+
+
+@dataclass(frozen=True)
+class CableStates:
+    """Per-cable quantities at a set of poses, each of shape ``(..., n)``.
+
+    Attributes
+    ----------
+    unstrained_length : ndarray, m
+    chord_length : ndarray, m
+        Straight distance from the anchor to the attachment.
+    tension_platform, tension_anchor : ndarray, N
+        Tension at the platform end and at the anchor (equal for straight cables).
+    sag : ndarray, m
+        Largest distance of the cable from its chord (0 for straight cables).
+    angle_anchor, angle_platform : ndarray, rad
+        Direction (from +x, counter-clockwise) in which the cable leaves the anchor towards
+        the platform, and leaves the platform towards the anchor.
+    status : ndarray of int
+        :data:`~cablescaffold.model.cable.OK`, ``SLACK`` or ``FAILED`` per cable.
+    force_platform : ndarray, shape (..., n, 2), N
+        Force of each cable on the platform.
+    local_force : ndarray, shape (..., n, 2), N
+        The catenary's end force in its local frame (a warm start for the next solve).
+    """
+
+    unstrained_length: np.ndarray
+    chord_length: np.ndarray
+    tension_platform: np.ndarray
+    tension_anchor: np.ndarray
+    sag: np.ndarray
+    angle_anchor: np.ndarray
+    angle_platform: np.ndarray
+    status: np.ndarray
+    force_platform: np.ndarray
+    local_force: np.ndarray
+
+    def per_cable(self, index=()) -> list[dict]:
+        """The quantities of one pose as a list of dicts, one per cable, with the keys of
+        :data:`CABLE_KEYS` (SI; a non-finite value is ``None``), for JSON."""
+        out = []
+        n = self.unstrained_length.shape[-1]
+        for i in range(n):
+            row = {}
+            for key in CABLE_KEYS:
+                v = float(np.asarray(getattr(self, key))[index + (i,)])
+                row[key] = v if math.isfinite(v) else None
+            out.append(row)
+        return out
+
+
+@dataclass(frozen=True)
+class Equilibrium:
+    """The inverse problem's solution over a set of poses (shape ``(...)``).
+
+    Attributes
+    ----------
+    poses : ndarray, shape (..., 3), (m, m, rad)
+    statics : TensionResult
+        The tension distribution: ``tensions`` are the platform-end tensions (N), with its
+        feasibility, wrench closure, slack cables, reasons and margins, as
+        :func:`cablescaffold.model.statics.tensions` gives them for straight cables (a pose
+        where a catenary cannot carry its tension is infeasible, reason 6).
+    cables : CableStates
+    iterations : int
+        Fixed-point iterations used (0 for straight cables).
+    converged : ndarray of bool, shape (...)
+        The fixed point settled at this pose.
+    residual : ndarray, shape (...), N
+        Norm of the wrench left unbalanced by the cables' forces (force, and moment divided
+        by the platform's half diagonal).
+    """
+
+    poses: np.ndarray
+    statics: object
+    cables: CableStates
+    iterations: int
+    converged: np.ndarray
+    residual: np.ndarray
+
+
+# --------------------------------------------------------------------------------------------
+# compiled batch kernels
+# --------------------------------------------------------------------------------------------
+
+
+@njit(cache=True, error_model="numpy")
+def _sag_columns(P, anchors, attachments, codes, EA, w, T, L0, phi, Ws, dT, status):
+    """Directions of the cable forces on the platform for platform-end tensions ``T``.
+
+    P (N, 3) poses; codes, EA, w (n,); T (N, n) N; L0, phi (N, n): warm start in, solution
+    out (L0 <= 0: cold); fills Ws (N, 3, n) the structure matrices (force on the platform per
+    newton of platform-end tension, and its moment), dT (N, n) ``T_platform - T_anchor``,
+    status (N, n)."""
+    N = P.shape[0]
+    n = anchors.shape[0]
+    for k in range(N):
+        c = math.cos(P[k, 2])
+        s = math.sin(P[k, 2])
+        for i in range(n):
+            ox = c * attachments[i, 0] - s * attachments[i, 1]
+            oy = s * attachments[i, 0] + c * attachments[i, 1]
+            bx = P[k, 0] + ox
+            by = P[k, 1] + oy
+            dx = bx - anchors[i, 0]
+            dy = by - anchors[i, 1]
+            ch = math.sqrt(dx * dx + dy * dy)
+            t = T[k, i]
+            st = OK
+            fx = -dx / ch
+            fy = -dy / ch
+            d = 0.0
+            if codes[i] == CATENARY and w[i] > 0.0:
+                if not (t > 0.0 and math.isfinite(t)):
+                    st = FAILED
+                else:
+                    sx = 1.0 if dx >= 0.0 else -1.0
+                    l0, Fx, Fz, _, _, st, _ = catenary_for_tension(abs(dx), dy, t, EA[i], w[i],
+                                                                phi[k, i], L0[k, i])
+                    if st == OK:
+                        L0[k, i] = l0
+                        phi[k, i] = math.atan2(Fz, Fx)
+                        fx = -sx * Fx / t
+                        fy = -Fz / t
+                        FzA = Fz - w[i] * l0
+                        d = t - math.sqrt(Fx * Fx + FzA * FzA)
+                    else:
+                        L0[k, i] = -1.0  # cold next time
+            elif math.isfinite(t):
+                L0[k, i] = ch / (1.0 + max(t, 0.0) / EA[i])
+            Ws[k, 0, i] = fx
+            Ws[k, 1, i] = fy
+            Ws[k, 2, i] = ox * fy - oy * fx
+            dT[k, i] = d
+            status[k, i] = st
+
+
+@njit(cache=True, error_model="numpy")
+def _states_batch(P, anchors, attachments, codes, EA, w, L0, warm, out, status):
+    """:func:`~cablescaffold.model.cable.end_state` of every cable at every pose: P (N, 3),
+    L0 (N, n) m, warm (N, n, 2) local end forces (in: a start, Fx <= 0 cold; out: the
+    solution); fills out (N, n, END_STATE_SIZE) and status (N, n)."""
+    N = P.shape[0]
+    n = anchors.shape[0]
+    o = np.empty(END_STATE_SIZE)
+    for k in range(N):
+        c = math.cos(P[k, 2])
+        s = math.sin(P[k, 2])
+        for i in range(n):
+            ox = c * attachments[i, 0] - s * attachments[i, 1]
+            oy = s * attachments[i, 0] + c * attachments[i, 1]
+            st = end_state(codes[i], anchors[i, 0], anchors[i, 1], P[k, 0] + ox, P[k, 1] + oy,
+                           L0[k, i], EA[i], w[i], warm[k, i, 0], warm[k, i, 1], o)
+            for j in range(END_STATE_SIZE):
+                out[k, i, j] = o[j]
+            warm[k, i, 0] = o[12]
+            warm[k, i, 1] = o[13]
+            status[k, i] = st
+
+
+@njit(cache=True, error_model="numpy")
+def _wrench_and_jacobian(x, y, th, anchors, attachments, codes, EA, w, L0, warm, wext, R, J,
+                         o):
+    """Wrench residual R (3,) = sum of the cables' forces and moments on the platform plus
+    ``wext``, and its Jacobian J (3, 3) with respect to the pose; ``warm`` (n, 2) updated.
+    Returns the number of cables whose solve failed."""
+    n = anchors.shape[0]
+    c = math.cos(th)
+    s = math.sin(th)
+    for a in range(3):
+        R[a] = wext[a]
+        for b in range(3):
+            J[a, b] = 0.0
+    failed = 0
+    for i in range(n):
+        ox = c * attachments[i, 0] - s * attachments[i, 1]
+        oy = s * attachments[i, 0] + c * attachments[i, 1]
+        st = end_state(codes[i], anchors[i, 0], anchors[i, 1], x + ox, y + oy, L0[i], EA[i],
+                       w[i], warm[i, 0], warm[i, 1], o)
+        if st == FAILED:
+            failed += 1
+        warm[i, 0] = o[12]
+        warm[i, 1] = o[13]
+        fx = o[0]
+        fy = o[1]
+        kxx = o[9]
+        kxy = o[10]
+        kyy = o[11]
+        R[0] += fx
+        R[1] += fy
+        R[2] += ox * fy - oy * fx
+        # d f / d(x, y) = -K; d f / d theta = -K o' with o' = (-oy, ox)
+        dfx_dx = -kxx
+        dfy_dx = -kxy
+        dfx_dy = -kxy
+        dfy_dy = -kyy
+        dfx_dt = -(kxx * -oy + kxy * ox)
+        dfy_dt = -(kxy * -oy + kyy * ox)
+        J[0, 0] += dfx_dx
+        J[0, 1] += dfx_dy
+        J[0, 2] += dfx_dt
+        J[1, 0] += dfy_dx
+        J[1, 1] += dfy_dy
+        J[1, 2] += dfy_dt
+        J[2, 0] += ox * dfy_dx - oy * dfx_dx
+        J[2, 1] += ox * dfy_dy - oy * dfx_dy
+        J[2, 2] += (-oy * fy - ox * fx) + ox * dfy_dt - oy * dfx_dt
+    return failed
+
+
+@njit(cache=True, error_model="numpy")
+def _solve3(J, R, d):
+    """d = -J^-1 R by Cramer's rule (3x3); False when J is singular."""
+    a, b, c_ = J[0, 0], J[0, 1], J[0, 2]
+    e, f, g = J[1, 0], J[1, 1], J[1, 2]
+    h, i_, j = J[2, 0], J[2, 1], J[2, 2]
+    A0 = f * j - g * i_
+    A1 = g * h - e * j
+    A2 = e * i_ - f * h
+    det = a * A0 + b * A1 + c_ * A2
+    if det == 0.0 or not math.isfinite(det):
+        return False
+    B0 = c_ * i_ - b * j
+    B1 = a * j - c_ * h
+    B2 = b * h - a * i_
+    C0 = b * g - c_ * f
+    C1 = c_ * e - a * g
+    C2 = a * f - b * e
+    d[0] = -(A0 * R[0] + B0 * R[1] + C0 * R[2]) / det
+    d[1] = -(A1 * R[0] + B1 * R[1] + C1 * R[2]) / det
+    d[2] = -(A2 * R[0] + B2 * R[1] + C2 * R[2]) / det
+    return True
+
+
+@njit(cache=True, error_model="numpy")
+def _forward_batch(L0s, guesses, anchors, attachments, codes, EA, w, wext, fscale, mscale,
+                   poses, residual, iters, ok):
+    """Newton on the platform's equilibrium for each row of unstrained lengths L0s (N, n)
+    from guesses (N, 3); fills poses (N, 3), residual (N,) (scaled norm), iters, ok."""
+    N = L0s.shape[0]
+    n = anchors.shape[0]
+    R = np.empty(3)
+    Rn = np.empty(3)
+    J = np.empty((3, 3))
+    Jn = np.empty((3, 3))
+    d = np.empty(3)
+    o = np.empty(END_STATE_SIZE)
+    warm = np.zeros((n, 2))
+    wn = np.zeros((n, 2))
+    L0 = np.empty(n)
+    for k in range(N):
+        for i in range(n):
+            L0[i] = L0s[k, i]
+            warm[i, 0] = -1.0
+            warm[i, 1] = 0.0
+        x = guesses[k, 0]
+        y = guesses[k, 1]
+        th = guesses[k, 2]
+        _wrench_and_jacobian(x, y, th, anchors, attachments, codes, EA, w, L0, warm, wext, R,
+                             J, o)
+        merit = (R[0] / fscale) ** 2 + (R[1] / fscale) ** 2 + (R[2] / mscale) ** 2
+        done = False
+        it = 0
+        for it in range(FK_MAX_ITER):
+            if merit <= FK_RTOL * FK_RTOL:
+                done = True
+                break
+            if not _solve3(J, R, d):
+                break
+            a = 1.0
+            accepted = False
+            for _ in range(40):
+                for i in range(n):
+                    wn[i, 0] = warm[i, 0]
+                    wn[i, 1] = warm[i, 1]
+                xn = x + a * d[0]
+                yn = y + a * d[1]
+                tn = th + a * d[2]
+                fails = _wrench_and_jacobian(xn, yn, tn, anchors, attachments, codes, EA, w,
+                                             L0, wn, wext, Rn, Jn, o)
+                mn = ((Rn[0] / fscale) ** 2 + (Rn[1] / fscale) ** 2
+                      + (Rn[2] / mscale) ** 2)
+                if fails == 0 and mn < merit:
+                    accepted = True
+                    break
+                a *= 0.5
+            if not accepted:
+                break
+            x, y, th, merit = xn, yn, tn, mn
+            for i in range(n):
+                warm[i, 0] = wn[i, 0]
+                warm[i, 1] = wn[i, 1]
+            for a_ in range(3):
+                R[a_] = Rn[a_]
+                for b in range(3):
+                    J[a_, b] = Jn[a_, b]
+        poses[k, 0] = x
+        poses[k, 1] = y
+        poses[k, 2] = th
+        residual[k] = math.sqrt(merit)
+        iters[k] = it
+        ok[k] = done
+
+
+# --------------------------------------------------------------------------------------------
+# Python entry points
+# --------------------------------------------------------------------------------------------
+
+
+def _cable_arrays(rig: Rig):
+    return (np.ascontiguousarray(rig.cable_codes), np.ascontiguousarray(rig.stiffness, float),
+            np.ascontiguousarray(rig.cable_weight, float))
+
+
+def _flat_poses(poses) -> tuple[tuple, np.ndarray]:
+    p = np.asarray(poses, float)
+    if p.ndim == 0 or p.shape[-1] != 3:
+        raise InputError(f"pose: expected shape (..., 3) of (x, y, theta), got {p.shape}",
+                         "pose")
+    return p.shape[:-1], np.ascontiguousarray(p.reshape(-1, 3))
+
+
+def _states(rig: Rig, P: np.ndarray, L0: np.ndarray, warm=None) -> CableStates:
+    """Cable states (flat, N rows) from unstrained lengths."""
+    codes, EA, w = _cable_arrays(rig)
+    N, n = P.shape[0], rig.n
+    out = np.empty((N, n, END_STATE_SIZE))
+    status = np.empty((N, n), np.int64)
+    wm = np.full((N, n, 2), -1.0) if warm is None else np.ascontiguousarray(warm, float).copy()
+    _states_batch(P, rig.anchors, rig.attachments, codes, EA, w,
+                  np.ascontiguousarray(L0, float), wm, out, status)
+    return CableStates(
+        unstrained_length=np.array(L0, float), chord_length=out[..., 14],
+        tension_platform=out[..., 4], tension_anchor=out[..., 5], sag=out[..., 6],
+        angle_anchor=out[..., 7], angle_platform=out[..., 8], status=status,
+        force_platform=out[..., 0:2], local_force=wm)
+
+
+def _reshape_states(cs: CableStates, batch: tuple) -> CableStates:
+    def r(a):
+        return a.reshape(tuple(batch) + a.shape[1:])
+    return CableStates(**{k: r(getattr(cs, k)) for k in cs.__dataclass_fields__})
+
+
+def cable_states(rig: Rig, poses, unstrained) -> CableStates:
+    """Every cable at given poses and unstrained lengths (the forces follow from them).
+
+    Parameters
+    ----------
+    rig : Rig
+    poses : array_like, shape (..., 3), (m, m, rad)
+    unstrained : array_like, shape (..., n), m
+
+    Returns
+    -------
+    CableStates
+    """
+    batch, P = _flat_poses(poses)
+    L0 = np.broadcast_to(np.asarray(unstrained, float), (*batch, rig.n)).reshape(-1, rig.n)
+    return _reshape_states(_states(rig, P, L0), batch)
+
+
+def unstrained_lengths(rig: Rig, poses, tensions) -> np.ndarray:
+    """The unstrained lengths that make each cable carry ``tensions`` at the platform end.
+
+    Parameters
+    ----------
+    rig : Rig
+    poses : array_like, shape (..., 3), (m, m, rad)
+    tensions : array_like, shape (..., n), N
+        Platform-end tensions.
+
+    Returns
+    -------
+    ndarray, shape (..., n), m
+        ``l / (1 + T / EA)`` for straight cables; the catenary's (the inverse of
+        :func:`~cablescaffold.model.cable.catenary_for_tension`) for sagging ones; NaN where
+        no catenary carries the tension.
+    """
+    batch, P = _flat_poses(poses)
+    n = rig.n
+    T = np.ascontiguousarray(np.broadcast_to(np.asarray(tensions, float),
+                                             (*batch, n)).reshape(-1, n))
+    codes, EA, w = _cable_arrays(rig)
+    N = P.shape[0]
+    L0 = np.full((N, n), -1.0)
+    phi = np.zeros((N, n))
+    status = np.empty((N, n), np.int64)
+    _sag_columns(P, rig.anchors, rig.attachments, codes, EA, w, T, L0, phi,
+                 np.empty((N, 3, n)), np.empty((N, n)), status)
+    L0 = np.where(status == FAILED, np.nan, L0)
+    return L0.reshape(*batch, n)
+
+
+def _residual(rig: Rig, cs_force: np.ndarray, P: np.ndarray, wr: np.ndarray) -> np.ndarray:
+    """Scaled norm of the unbalanced wrench, N: forces (N, n, 2) at poses P (N, 3)."""
+    c, s = np.cos(P[:, 2])[:, None], np.sin(P[:, 2])[:, None]
+    ax, ay = rig.attachments[:, 0], rig.attachments[:, 1]
+    ox = c * ax - s * ay
+    oy = s * ax + c * ay
+    fx = cs_force[..., 0]
+    fy = cs_force[..., 1]
+    R = np.stack([fx.sum(-1), fy.sum(-1), (ox * fy - oy * fx).sum(-1)], -1) + wr
+    arm = 0.5 * math.hypot(rig.platform_width, rig.platform_height)
+    return np.sqrt(R[:, 0] ** 2 + R[:, 1] ** 2 + (R[:, 2] / arm) ** 2)
+
+
+def solve_inverse(rig: Rig, poses, wrench=None, method: str = "min", previous=None,
+                  t_min=None, t_max=None) -> Equilibrium:
+    """Tensions and unstrained lengths that hold the platform at ``poses`` (inverse
+    kinematics with the rig's cable model).
+
+    Parameters
+    ----------
+    rig : Rig
+    poses : array_like, shape (..., 3), (m, m, rad)
+    wrench : array_like, shape (3,) or (..., 3), (N, N, N*m), optional
+        External wrench on the platform (default: its weight).
+    method : {"min", "mid", "closest"}
+        Which distribution (:func:`cablescaffold.model.statics.tensions`).
+    previous : array_like, shape (..., n), N
+        Previous tensions, for ``"closest"``.
+    t_min, t_max : array_like, shape (n,), N, optional
+        Bounds overriding the rig's; they hold at both ends of every cable.
+
+    Returns
+    -------
+    Equilibrium
+    """
+    from . import statics
+
+    batch, P = _flat_poses(poses)
+    n = rig.n
+    N = P.shape[0]
+    w_ext = statics.platform_wrench(rig) if wrench is None else np.asarray(wrench, float)
+    if w_ext.shape[-1:] != (3,):
+        raise InputError(f"wrench: expected shape (..., 3), got {w_ext.shape}", "wrench")
+    wr = np.ascontiguousarray(np.broadcast_to(w_ext, (*batch, 3)).reshape(-1, 3))
+    prev = None if previous is None else np.ascontiguousarray(
+        np.broadcast_to(np.asarray(previous, float), (*batch, n)).reshape(-1, n))
+    straight = statics._tensions_straight(rig, P, wr, method, prev, t_min, t_max)
+    if not rig.sagging:
+        T = straight.tensions
+        L0 = unstrained_lengths(rig, P, np.nan_to_num(T)).reshape(N, n)
+        cs = _states(rig, P, L0)
+        res = _residual(rig, cs.force_platform, P, wr)
+        return Equilibrium(poses=P.reshape(*batch, 3), statics=_reshape_result(straight, batch),
+                           cables=_reshape_states(cs, batch), iterations=0,
+                           converged=np.ones(batch, bool), residual=res.reshape(batch))
+    lo, hi = statics._bounds(rig, t_min, t_max)
+    codes, EA, w = _cable_arrays(rig)
+    T = np.array(straight.tensions, float)
+    # a singular or hopeless start: begin from the bounds' middle
+    bad = ~np.isfinite(T)
+    T[bad] = np.broadcast_to(0.5 * (lo + np.minimum(hi, lo + 1e3 + lo)), T.shape)[bad]
+    T = np.maximum(T, np.maximum(lo, 1e-9 * np.maximum(hi, 1.0)))
+    L0 = np.full((N, n), -1.0)
+    phi = np.zeros((N, n))
+    converged = np.zeros(N, bool)
+    result = straight
+    # the poses still iterating: all at first; a converged pose leaves, and so does one that
+    # is still infeasible after INFEASIBLE_ITER iterations (its verdict no longer changes;
+    # the least-violating distribution of an infeasible pose need not settle)
+    idx = np.arange(N)
+    it = 0
+    for it in range(1, MAX_ITER + 1):
+        m = idx.size
+        Pi, Ti, L0i, phii = P[idx], T[idx], L0[idx], phi[idx]
+        Ws = np.empty((m, 3, n))
+        dT = np.empty((m, n))
+        status = np.empty((m, n), np.int64)
+        _sag_columns(Pi, rig.anchors, rig.attachments, codes, EA, w, Ti, L0i, phii, Ws, dT,
+                     status)
+        L0[idx] = L0i
+        phi[idx] = phii
+        los = np.ascontiguousarray(lo + np.maximum(dT, 0.0))
+        his = np.ascontiguousarray(hi + np.minimum(dT, 0.0))
+        r = statics._tensions_given(Ws, wr[idx], los, his, method,
+                                    None if prev is None else prev[idx], lo, hi)
+        Tn = np.asarray(r.tensions, float)
+        finite = np.all(np.isfinite(Tn), -1)
+        scale = np.maximum(np.max(np.abs(np.where(np.isfinite(Tn), Tn, 0.0)), -1), 1.0)
+        change = np.max(np.abs(np.where(finite[:, None], Tn - Ti, 0.0)), -1)
+        ok = np.all(status != FAILED, -1)
+        conv = finite & ok & (change <= TENSION_RTOL * scale)
+        converged[idx] = conv
+        T[idx] = np.where(np.isfinite(Tn), np.maximum(Tn, 1e-9 * np.maximum(hi, 1.0)), Ti)
+        keep = finite & ok & ~conv & (np.asarray(r.feasible) | (it < INFEASIBLE_ITER))
+        idx = idx[keep]
+        if idx.size == 0:
+            break
+    # the final directions and the distribution at the final tensions, over every pose
+    Ws = np.empty((N, 3, n))
+    dT = np.empty((N, n))
+    status = np.empty((N, n), np.int64)
+    _sag_columns(P, rig.anchors, rig.attachments, codes, EA, w, T, L0, phi, Ws, dT, status)
+    los = np.ascontiguousarray(lo + np.maximum(dT, 0.0))
+    his = np.ascontiguousarray(hi + np.minimum(dT, 0.0))
+    result = statics._tensions_given(Ws, wr, los, his, method, prev, lo, hi)
+    Tn = np.asarray(result.tensions, float)
+    T = np.where(np.isfinite(Tn) & converged[:, None], Tn, T)
+    failed = np.any(status == FAILED, -1)
+    L0 = np.where(status == FAILED, np.nan, L0)
+    warm = np.stack([np.cos(phi), np.sin(phi)], -1) * T[..., None]
+    warm[..., 0] = np.where(warm[..., 0] > 0, warm[..., 0], -1.0)
+    cs = _states(rig, P, np.nan_to_num(L0, nan=1.0), warm)
+    cs = CableStates(**{**cs.__dict__, "unstrained_length": L0})
+    res = _residual(rig, cs.force_platform, P, wr)
+    result = statics._with_cable_failures(result, failed, REASON_CABLE, T, lo, hi)
+    return Equilibrium(poses=P.reshape(*batch, 3), statics=_reshape_result(result, batch),
+                       cables=_reshape_states(cs, batch), iterations=it,
+                       converged=converged.reshape(batch), residual=res.reshape(batch))
+
+
+def _reshape_result(r, batch):
+    """A flat TensionResult (N rows) shaped to ``batch``."""
+    from .statics import TensionResult
+
+    def s(a):
+        a = np.asarray(a)
+        return a.reshape(tuple(batch) + a.shape[1:])
+    return TensionResult(tensions=s(r.tensions), feasible=s(r.feasible),
+                         wrench_closure=s(r.wrench_closure), slack=s(r.slack),
+                         reason=s(r.reason), interval=s(r.interval),
+                         null_vector=s(r.null_vector), margin=s(r.margin), method=r.method)
+
+
+@dataclass(frozen=True)
+class ForwardResult:
+    """The forward problem's solution (shape ``(...)`` of the length sets).
+
+    Attributes
+    ----------
+    pose : ndarray, shape (..., 3), (m, m, rad)
+        The pose where the platform is in equilibrium with the cables.
+    residual : ndarray, shape (...)
+        Unbalanced wrench relative to the weight (moments per weight and half diagonal).
+    converged : ndarray of bool, shape (...)
+    iterations : ndarray of int, shape (...)
+    cables : CableStates
+        The cables at that pose.
+    """
+
+    pose: np.ndarray
+    residual: np.ndarray
+    converged: np.ndarray
+    iterations: np.ndarray
+    cables: CableStates
+
+
+def solve_forward(rig: Rig, unstrained, guess=None, wrench=None) -> ForwardResult:
+    """Pose of the platform in equilibrium for given unstrained cable lengths (forward
+    kinematics with the rig's cable model: elastic straight or catenary).
+
+    Parameters
+    ----------
+    rig : Rig
+    unstrained : array_like, shape (..., n), m
+        Unstrained length of every cable (what the encoders count, from a known start).
+    guess : array_like, shape (3,) or (..., 3), optional
+        Starting pose (default: the geometric forward kinematics of the lengths stretched by
+        the weight's share).
+    wrench : array_like, shape (3,), optional
+        External wrench (default: the weight).
+
+    Returns
+    -------
+    ForwardResult
+    """
+    from . import statics
+    from .kinematics import forward_kinematics
+
+    L = np.asarray(unstrained, float)
+    n = rig.n
+    if L.ndim == 0 or L.shape[-1] != n:
+        raise KinematicsError(f"lengths: expected {n} unstrained lengths, got shape {L.shape}",
+                              "lengths")
+    if not np.all(np.isfinite(L)) or np.any(L <= 0):
+        raise KinematicsError("lengths: must be finite and positive", "lengths")
+    batch = L.shape[:-1]
+    Lf = np.ascontiguousarray(L.reshape(-1, n))
+    w_ext = statics.platform_wrench(rig) if wrench is None else np.asarray(wrench, float)
+    if guess is None:
+        share = rig.mass * 9.81 / n
+        g = forward_kinematics(rig, Lf * (1.0 + share / rig.stiffness)).pose
+    else:
+        g = np.broadcast_to(np.asarray(guess, float), (*batch, 3)).reshape(-1, 3)
+    g = np.ascontiguousarray(g, float)
+    codes, EA, w = _cable_arrays(rig)
+    N = Lf.shape[0]
+    poses = np.empty((N, 3))
+    residual = np.empty(N)
+    iters = np.empty(N, np.int64)
+    ok = np.empty(N, bool)
+    weight = max(rig.mass * 9.81, 1e-300)
+    arm = 0.5 * math.hypot(rig.platform_width, rig.platform_height)
+    _forward_batch(Lf, g, rig.anchors, rig.attachments, codes, EA, w,
+                   np.ascontiguousarray(w_ext, float), weight, weight * arm, poses, residual,
+                   iters, ok)
+    cs = _states(rig, poses, Lf)
+    return ForwardResult(pose=poses.reshape(*batch, 3), residual=residual.reshape(batch),
+                         converged=ok.reshape(batch), iterations=iters.reshape(batch),
+                         cables=_reshape_states(cs, batch))
+
+
+def cable_shapes(rig: Rig, pose, states: CableStates, points: int = 24) -> np.ndarray:
+    """Points along every cable at one pose, for drawing.
+
+    Parameters
+    ----------
+    rig : Rig
+    pose : array_like, shape (3,), (m, m, rad)
+    states : CableStates
+        Of this pose (shape (n,)), from :func:`solve_inverse` or :func:`cable_states`.
+    points : int
+        Points per cable (>= 2).
+
+    Returns
+    -------
+    ndarray, shape (n, points, 2), m
+        From the anchor to the attachment; straight lines for straight cables.
+    """
+    p = np.asarray(pose, float)
+    c, s = math.cos(p[2]), math.sin(p[2])
+    codes, EA, w = _cable_arrays(rig)
+    out = np.empty((rig.n, points, 2))
+    for i in range(rig.n):
+        ax_, ay_ = rig.attachments[i]
+        bx = p[0] + c * ax_ - s * ay_
+        by = p[1] + s * ax_ + c * ay_
+        L0 = float(states.unstrained_length[i])
+        Fx, Fz = (float(v) for v in states.local_force[i])
+        if not math.isfinite(L0):
+            L0, Fx = 1.0, 0.0
+        shape_points(int(codes[i]), float(rig.anchors[i, 0]), float(rig.anchors[i, 1]), bx, by,
+                     L0, float(EA[i]), float(w[i]), Fx, Fz, points, out[i])
+    return out
