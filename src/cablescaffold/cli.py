@@ -107,7 +107,9 @@ def ik(
     deg: DegOpt = False,
     as_json: JsonOpt = False,
 ) -> None:
-    """Cable lengths for a pose (inverse kinematics)."""
+    """Cable lengths for a pose (inverse kinematics): the chords, and with the rig's cable
+    model the unstrained lengths, end tensions and sag that hold the platform there."""
+    from .model.equilibrium import solve_inverse
     from .model.kinematics import cable_lengths, inside_frame
 
     pose = _pose_args(x, y, theta, deg)
@@ -115,15 +117,33 @@ def ik(
     lengths = cable_lengths(r, pose)
     _finite_result(lengths, "cable lengths")
     inside = bool(inside_frame(r, pose))
+    eq = solve_inverse(r, pose)
+    cables = eq.cables.per_cable()
     if as_json:
-        _emit_json({"pose": pose, "lengths": lengths.tolist(), "inside_frame": inside})
+        _emit_json({"pose": pose, "lengths": lengths.tolist(), "inside_frame": inside,
+                    "cable_model": list(r.cable_model), "feasible": bool(eq.statics.feasible),
+                    "cables": cables})
         return
     typer.echo(f"pose: x = {pose[0]:g} m, y = {pose[1]:g} m, theta = {pose[2]:g} rad")
-    for i, v in enumerate(lengths, start=1):
-        typer.echo(f"  l{i} = {v:.6f} m")
+    _echo_cables(r, lengths, cables, bool(eq.statics.feasible))
     if not inside:
         typer.echo(f"warning: the platform leaves the {r.frame_width:g} x {r.frame_height:g} m "
                    "frame at this pose", err=True)
+
+
+def _echo_cables(r, lengths, cables: list[dict], feasible: bool) -> None:
+    """Print the chords, and for sagging rigs the per-cable states, one line a cable."""
+    for i, v in enumerate(lengths, start=1):
+        c = cables[i - 1]
+        line = f"  l{i} = {v:.6f} m"
+        if r.sagging and c["unstrained_length"] is not None:
+            line += (f"  unstrained {c['unstrained_length']:.6f} m, sag "
+                     f"{1e3 * c['sag']:.1f} mm, tension {c['tension_platform']:.1f} N at the "
+                     f"platform, {c['tension_anchor']:.1f} N at the anchor")
+        typer.echo(line)
+    if r.sagging and not feasible:
+        typer.echo("  (no feasible tension distribution: the states above are the nearest)",
+                   err=True)
 
 
 @app.command(context_settings=NUMERIC)
@@ -136,6 +156,10 @@ def fk(
                      "(at least 3), e.g. 1,2,3."),
     ] = None,
     tol: Annotated[float, typer.Option(help="Largest RMS length residual, m.")] = 1e-6,
+    unstrained: Annotated[bool, typer.Option(
+        "--unstrained", help="The lengths are unstrained lengths (what the winches pay out): "
+        "the pose where the platform hangs in equilibrium with the rig's cable model "
+        "(elastic straight or sagging). Default: chords, pure geometry.")] = False,
     as_json: JsonOpt = False,
 ) -> None:
     """Pose from cable lengths (forward kinematics, least squares over all given)."""
@@ -144,6 +168,9 @@ def fk(
     vals = [_number(v, f"L{i}") for i, v in enumerate(lengths, start=1)]
     V.number("--tol", tol, "m", error=UsageError, positive=True)
     r = _load(rig)
+    if unstrained:
+        _fk_unstrained(r, vals, cables, as_json)
+        return
     if len(vals) > 4 * r.n:
         raise UsageError(f"lengths: expected {r.n} lengths, got {len(vals)}", "lengths")
     sel = None
@@ -172,11 +199,46 @@ def fk(
             f"> tolerance {tol:.3g} m)", "lengths"
         )
     if as_json:
+        from .model.equilibrium import solve_inverse
+
         _emit_json({"pose": pose, "lengths": vals, "residual": res.residual.tolist(),
-                    "rms_residual": float(res.rms)})
+                    "rms_residual": float(res.rms),
+                    "cables": solve_inverse(r, pose).cables.per_cable()})
         return
     typer.echo(f"pose: x = {pose[0]:.6f} m, y = {pose[1]:.6f} m, theta = {pose[2]:.6f} rad")
     typer.echo(f"RMS length residual: {float(res.rms):.3g} m")
+
+
+def _fk_unstrained(r, vals: list[float], cables: str | None, as_json: bool) -> None:
+    """``fk --unstrained``: the equilibrium pose for the unstrained lengths of all cables."""
+    from .model.equilibrium import solve_forward
+
+    if cables is not None:
+        raise UsageError("--cables: --unstrained needs the lengths of every cable (the "
+                         "platform's equilibrium depends on all of them)", "--cables")
+    if len(vals) != r.n:
+        raise UsageError(f"lengths: expected {r.n} unstrained lengths for rig '{r.name}', got "
+                         f"{len(vals)}", "lengths")
+    if any(v <= 0 for v in vals):
+        raise UsageError("lengths: unstrained lengths must be positive", "lengths")
+    fw = solve_forward(r, vals)
+    if not bool(fw.converged):
+        raise InputError(
+            "lengths: the platform finds no equilibrium with these unstrained lengths "
+            f"(wrench residual {float(fw.residual):.3g} of its weight: cables too long to "
+            "carry it, or lengths far from any pose in the frame)", "lengths")
+    pose = fw.pose.tolist()
+    states = fw.cables.per_cable()
+    if as_json:
+        _emit_json({"pose": pose, "unstrained_lengths": vals,
+                    "wrench_residual": float(fw.residual), "cables": states})
+        return
+    typer.echo(f"pose: x = {pose[0]:.6f} m, y = {pose[1]:.6f} m, theta = {pose[2]:.6f} rad")
+    for i, c in enumerate(states, start=1):
+        typer.echo(f"  cable {i}: chord {c['chord_length']:.6f} m, tension "
+                   f"{c['tension_platform']:.2f} N at the platform, {c['tension_anchor']:.2f} N "
+                   f"at the anchor, sag {1e3 * c['sag']:.2f} mm")
+    typer.echo(f"wrench residual: {float(fw.residual):.3g} of the weight")
 
 
 @app.command(context_settings=NUMERIC)
@@ -192,6 +254,7 @@ def tensions(
     """Cable tensions holding the platform still under gravity."""
     import numpy as np
 
+    from .model.equilibrium import solve_inverse
     from .model.kinematics import cable_lengths
     from .model.statics import METHODS, REASONS
     from .model.workspace import evaluate_poses
@@ -222,6 +285,7 @@ def tensions(
         "slack": res.slack_cables if feasible else [],
         "margin": margin,
         "reason": ev.why(0) if not feasible else "feasible",
+        "cables": solve_inverse(r, pose, method=method).cables.per_cable(),
     }
     if as_json:
         _emit_json(out)

@@ -15,6 +15,7 @@ __all__ = [
     "ScenarioError",
     "InfeasibleMotionError",
     "SimulationDiverged",
+    "CableSolveError",
     "UsageError",
 ]
 
@@ -91,3 +92,20 @@ class SimulationDiverged(InputError, RuntimeError):
     def __init__(self, message: str, time: float, field: str | None = "plant.step"):
         super().__init__(message, field)
         self.time = float(time)
+
+
+class CableSolveError(SimulationDiverged):
+    """A sagging cable's shape has no solution where the simulation needs one (its end force
+    cannot be found): the run stops.
+
+    Attributes
+    ----------
+    cable : int
+        1-based number of the cable.
+    time : float
+        Simulated time, s.
+    """
+
+    def __init__(self, message: str, cable: int, time: float):
+        super().__init__(message, time, field="cables")
+        self.cable = int(cable)

@@ -315,6 +315,14 @@ PLANT = Pack("PlantParams", [
     _f("cA", "cable", "N*s", "axial damping (coefficient cA / l0)", c=False),
     *(f for f in WINCH.fields if f.name != "vmax"),
     _f("l0_zero", "cable", "m", "unstretched cable length at q = 0", c=False),
+    _f("model", "cable", "1", "cable model: 0 straight, 1 catenary (model/cable.py)",
+       dtype="i64", c=False),
+    _f("w", "cable", "N/m", "cable weight per unstrained length (catenary)", c=False),
+    _f("warm", "point", "N", "catenary end force (Fx, Fz) of the last evaluation, local frame: "
+       "the next solve's start (Fx <= 0: cold); state of the solver, not of the physics",
+       c=False),
+    _f("fail", "cable", "1", "catenary solves that failed since the last check (the run "
+       "stops: no end force)", dtype="i64", c=False),
     _f("w_stick", "cable", "rad/s", "stick band of dry friction: tau0 * STICK_TIME / J",
        c=False),
     _f("J_inv", "cable", "1/(kg*m^2)", "1 / J (derived: the kernel multiplies)", c=False),

@@ -158,9 +158,11 @@ def reference_tables(rig: Rig, reference: Reference) -> ReferenceTables:
     -------
     ReferenceTables
         ``length`` (the encoder-length reference, m), ``voltage_ff`` V, ``current_ff`` A,
-        ``rate`` (planned pulley speed, ``-l' / r``, rad/s), ``mode``.
+        ``rate`` (planned pulley speed, ``-l' / r`` with ``l'`` the rate of the unstrained
+        length the drum winds, rad/s), ``mode``.
     """
-    rates = np.asarray(reference.length_rates, float)
+    rates = np.asarray(reference.length_rates if reference.unstrained_rates is None
+                       else reference.unstrained_rates, float)
     K, n = rates.shape
     # -rates / r (the same numbers as rates / -r), straight into a C-ordered table
     qd = np.divide(rates, -winch_params(rig).r, out=np.empty(rates.shape))

@@ -65,6 +65,9 @@ class Reference:
         ``MODE_POSITION`` or ``MODE_TENSION`` per cable and sample.
     initial_tensions : ndarray, shape (n,), N
         Tensions the plan assumes at the start (static).
+    unstrained_rates : ndarray, shape (K, n), m/s, or None
+        Rates of the planned unstrained lengths, which the pulleys wind (sagging cables:
+        their chords' rates differ); None: ``length_rates``.
     """
 
     t: np.ndarray
@@ -80,6 +83,7 @@ class Reference:
     mode: np.ndarray
     initial_tensions: np.ndarray
     extra: dict = field(default_factory=dict)
+    unstrained_rates: np.ndarray = None
 
 
 # Relative slack of the sample and sub-step counts: a duration or period that is a whole
@@ -140,6 +144,9 @@ def plan(
     n = rig.n
     T0 = resting_tensions(rig, pose[0], pretension)
     mode = np.zeros((K, n), dtype=np.int64)
+    if rig.sagging:
+        return _plan_sagging(rig, t, pose, vel, acc, lengths, rates, T0, controller,
+                             DEFAULT_TENSION_SET if tension_set is None else tension_set)
     if controller == "pi":
         # no feed-forward: the zero tables are one array. The tables the compiled controller
         # indexes are C-contiguous (k, i) in every plan, so that one compiled loop serves all
@@ -180,6 +187,79 @@ def plan(
                      tensions=T, voltage_ff=np.ascontiguousarray(volt),
                      current_ff=np.ascontiguousarray(cur), mode=np.ascontiguousarray(mode),
                      initial_tensions=T0)
+
+
+def _plan_sagging(rig, t, pose, vel, acc, lengths, rates, T0, controller, tension_set):
+    """:func:`plan` for a rig with sagging cables: the sag-aware inverse along the path gives
+    the unstrained lengths the encoders follow (every controller: the chords' lengths are not
+    what the drums wind) and, for the feed-forward controllers, the tensions."""
+    from ..model.equilibrium import solve_inverse, unstrained_lengths
+
+    K, n = lengths.shape
+    dt = t[1] - t[0] if K > 1 else 1.0
+    inertial = platform_wrench(rig, acc)
+    ff = controller != "pi"
+    lo = np.maximum(rig.t_min, tension_set) if ff else rig.t_min
+    eq = solve_inverse(rig, pose, wrench=inertial, t_min=lo)
+    dist = eq.statics
+    if not np.all(dist.feasible):
+        # infeasible somewhere (refused by the motion check, unless forced): the cables' own
+        # bounds there, and the nearest feasible plan's lengths where even those fail
+        alt = solve_inverse(rig, pose, wrench=inertial)
+        use_alt = ~dist.feasible & alt.statics.feasible
+        eq = _pick(eq, alt, use_alt)
+        dist = eq.statics
+    L0 = np.array(eq.cables.unstrained_length, float)
+    bad = ~np.isfinite(L0)
+    if np.any(bad):
+        # no catenary: hold the last good length (the plan is refused before it runs)
+        for i in range(n):
+            col = L0[:, i]
+            miss = ~np.isfinite(col)
+            good = np.flatnonzero(~miss)
+            col[miss] = (np.interp(np.flatnonzero(miss), good, col[good]) if good.size
+                         else lengths[miss, i])
+    L0_init = unstrained_lengths(rig, pose[0], T0)
+    L0_init = np.where(np.isfinite(L0_init), L0_init, L0[0])
+    enc = lengths[0] + (L0 - L0_init)
+    l0_rate = np.gradient(L0, dt, axis=0) if K > 2 else np.zeros_like(L0)
+    l0_acc = np.gradient(l0_rate, dt, axis=0) if K > 2 else np.zeros_like(L0)
+    mode = np.zeros((K, n), dtype=np.int64)
+    if not ff:
+        zeros = np.zeros((K, n))
+        return Reference(t=t, pose=pose, velocity=vel, acceleration=acc, lengths=lengths,
+                         length_rates=rates, encoder_lengths=np.ascontiguousarray(enc),
+                         tensions=zeros, voltage_ff=zeros, current_ff=zeros, mode=mode,
+                         initial_tensions=T0, unstrained_rates=np.ascontiguousarray(l0_rate))
+    T = np.nan_to_num(np.asarray(dist.tensions, float))
+    drum = np.nan_to_num(np.asarray(eq.cables.tension_anchor, float))
+    winch = winch_params(rig)
+    tau, qd = required_torque(winch, l0_rate, l0_acc, drum, FF_SPEED_BAND)
+    cur = motor_current(winch, tau)
+    volt = motor_voltage(winch, cur, qd)
+    if controller == "pi+ff+tension":
+        mode = _tension_modes(dist.slack & dist.feasible[:, None])
+    return Reference(t=t, pose=pose, velocity=vel, acceleration=acc, lengths=lengths,
+                     length_rates=rates, encoder_lengths=np.ascontiguousarray(enc),
+                     tensions=T, voltage_ff=np.ascontiguousarray(volt),
+                     current_ff=np.ascontiguousarray(cur), mode=np.ascontiguousarray(mode),
+                     initial_tensions=T0, unstrained_rates=np.ascontiguousarray(l0_rate))
+
+
+def _pick(a, b, use_b):
+    """The equilibrium ``a`` with the poses ``use_b`` (K,) taken from ``b``."""
+    from dataclasses import replace
+
+    def sel(x, y):
+        x, y = np.asarray(x), np.asarray(y)
+        m = use_b.reshape(use_b.shape + (1,) * (x.ndim - 1))
+        return np.where(m, y, x)
+    st = replace(a.statics, **{k: sel(getattr(a.statics, k), getattr(b.statics, k))
+                               for k in ("tensions", "feasible", "wrench_closure", "slack",
+                                         "reason", "interval", "null_vector", "margin")})
+    cs = replace(a.cables, **{k: sel(getattr(a.cables, k), getattr(b.cables, k))
+                              for k in a.cables.__dataclass_fields__})
+    return replace(a, statics=st, cables=cs)
 
 
 def _tension_modes(slack: np.ndarray) -> np.ndarray:

@@ -343,7 +343,7 @@ def _forward_batch(L0s, guesses, anchors, attachments, codes, EA, w, wext, fscal
         merit = (R[0] / fscale) ** 2 + (R[1] / fscale) ** 2 + (R[2] / mscale) ** 2
         done = False
         it = 0
-        for it in range(FK_MAX_ITER):
+        for it in range(FK_MAX_ITER):  # noqa: B007 (read after the loop)
             if merit <= FK_RTOL * FK_RTOL:
                 done = True
                 break

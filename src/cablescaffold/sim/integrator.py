@@ -13,10 +13,12 @@ import numpy as np
 from numba import njit
 
 from ..control.reference import COUNT_RTOL
+from ..errors import CableSolveError
 from ..model.rig import Rig
 from .plant import derivative, plant_params, state_size
 
-__all__ = ["rk4_step", "rk4_finish", "rk4_stages", "rk4_advance", "Plant", "substeps"]
+__all__ = ["rk4_step", "rk4_finish", "rk4_stages", "rk4_advance", "Plant", "substeps",
+           "check_cable_solves"]
 
 
 def substeps(period: float, step: float) -> int:
@@ -87,6 +89,19 @@ def rk4_stages(X, V, h, P, k1, k2, k3, k4, Xt, T, m):
         X[j] += h / 6.0 * (k1[j] + 2.0 * k2[j] + 2.0 * k3[j] + k4[j])
 
 
+def check_cable_solves(params, t: float) -> None:
+    """Raise :class:`~cablescaffold.errors.CableSolveError` when a catenary cable's solve
+    failed since the last check (``params.fail``), naming the first such cable and ``t``."""
+    fail = params.fail
+    if np.any(fail != 0):
+        i = int(np.flatnonzero(fail)[0])
+        fail[:] = 0
+        raise CableSolveError(
+            f"cable {i + 1}: no catenary through its anchor and attachment at t = {t:.4f} s "
+            "(the solve for its end force failed: a cable folded or a pose far outside the "
+            "workspace)", cable=i + 1, time=t)
+
+
 class Plant:
     """The plant as a stepper with state: for the virtual rig and for hand-driven tests.
 
@@ -123,12 +138,19 @@ class Plant:
         self.tensions = np.zeros(n)
 
     def step(self, V, duration: float) -> None:
-        """Advance by ``duration`` (s) holding voltages ``V`` (n,), V."""
+        """Advance by ``duration`` (s) holding voltages ``V`` (n,), V.
+
+        Raises
+        ------
+        CableSolveError
+            A catenary cable's end force could not be found during the step.
+        """
         steps = substeps(duration, self.h)
         h = duration / steps
         Vv = np.ascontiguousarray(V, dtype=float)
         rk4_advance(self.X, Vv, h, steps, self.params, *self._work, self.tensions)
         self.t += duration
+        check_cable_solves(self.params, self.t)
 
     def derivative(self, V) -> np.ndarray:
         """``dX/dt`` at the current state and voltages ``V`` (n,), SI."""

@@ -52,7 +52,8 @@ def _make_run(size: int, stamp: int):
     """
 
     def _run(X, P, S, Cp, Cr, Cs, K, sub, h, noise, log_X, log_T, log_duty, log_counts):
-        """Compiled closed loop over K control periods; returns (status, k_fail).
+        """Compiled closed loop over K control periods; returns (status, k_fail): status 0
+        ok, 1 diverged, 3 a catenary cable's solve failed (``P.fail`` names it).
 
         Parameters: ``X`` the state (advanced in place); ``P`` PlantParams, ``S``
         SensorParams, ``Cp`` ControllerParams, ``Cr`` ReferenceTables, ``Cs`` ControllerState;
@@ -88,6 +89,9 @@ def _make_run(size: int, stamp: int):
                     bad = True
             if bad:
                 return 1, k
+            for i in range(n):
+                if P.fail[i] != 0:  # a catenary's solve failed during the last period
+                    return 3, k
             kn = k if k < noise.shape[0] else noise.shape[0] - 1  # one row of zeros: no noise
             read_sensors(X, S, noise, kn, counts, currents)
             for i in range(n):
@@ -137,6 +141,7 @@ _run_4 = run_for(STATE.size(4))  # the paper rig's four cables
 def closed_loop(X, P, S, Cp, Cr, Cs, K, sub, h, noise, log_X, log_T, log_duty, log_counts):
     """Run the compiled closed loop specialised to the state's length; see :func:`_make_run`
     for the arguments. Returns ``(status, k_fail)``: status 0 ok, 1 the state diverged at
-    period ``k_fail``."""
+    period ``k_fail``, 3 a cable's solve failed in the period before ``k_fail``
+    (``P.fail``)."""
     run = run_for(X.shape[0])
     return run(X, P, S, Cp, Cr, Cs, K, sub, h, noise, log_X, log_T, log_duty, log_counts)

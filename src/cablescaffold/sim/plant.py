@@ -10,8 +10,24 @@ motor currents. Input: the motor voltages ``V`` (n,), held constant over a contr
 Equations (the paper's eqs 13-18 for all ``n`` cables, with the pulley inertia term fixed to a
 torque, ``J q''``; docs/paper-notes.md §1-4):
 
-* cable i: unstretched length ``l0 = l0_zero - r q``; stretch ``s = l - l0``;
-  ``T = max(0, (EA / l0) s + (c_A / l0) ds/dt)`` when ``s > 0``, else 0 (unilateral);
+* cable i: unstretched length ``l0 = l0_zero - r q``; its force on the platform from the
+  rig's cable model (:mod:`cablescaffold.model.cable`):
+
+  - straight: stretch ``s = l - l0``, ``T = max(0, (EA / l0) s + (c_A / l0) ds/dt)`` when
+    ``s > 0``, else 0 (unilateral), along the chord;
+  - catenary: quasi-static, the cable's shape is in equilibrium at every instant: the end
+    force is Irvine's elastic catenary through the anchor and the attachment point for the
+    current ``l0`` (a Newton solve warm-started from the previous evaluation), plus a
+    stiffness-proportional (Rayleigh) damping ``(c_A / EA) K (v_B - g l0')`` with ``K`` the
+    cable's end stiffness and ``g`` the end point's change per metre of ``l0``: for a taut
+    cable along the chord it is the straight cable's ``(c_A / l0)`` times the stretch rate.
+    The winch feels the tension at the anchor, the platform the force at its end. The cable's
+    own mass is in the end forces (its weight, shared between the ends by the catenary) and
+    not in any inertia: a quasi-static cable carries no momentum. On the ``facade`` rig the
+    four ropes weigh about 28 kg against the 400 kg platform; Rayleigh's estimate of their
+    inertia (a third of each rope's mass at the platform) would lower the platform's
+    translational frequencies by about 1 %. A solve that fails stops the run
+    (:class:`~cablescaffold.errors.CableSolveError`, naming the cable and the time);
 * platform: ``m a = sum T u + m g``, ``I_p alpha = sum T (R c) x u``;
 * winch: ``J q'' = N Kt i - T r - c q' + tau_f`` with ``J = I_pulley + I_rotor N^2``;
 * dry friction ``tau_f`` (Karnopp): outside the stick band ``|q'| > w_s`` it is
@@ -33,6 +49,15 @@ import math
 import numpy as np
 from numba import njit
 
+from ..errors import CableSolveError
+from ..model.cable import (
+    CATENARY,
+    FAILED,
+    SLACK,
+    catenary_offsets,
+    catenary_solve,
+    straight_tension,
+)
 from ..model.kernels import cable_geometry
 from ..model.kinematics import cable_lengths, geometry
 from ..model.rig import GRAVITY, Rig
@@ -48,6 +73,7 @@ __all__ = [
     "STICK_TIME",
     "initial_state",
     "energy",
+    "catenary_force",
 ]
 
 # Time constant, s, with which dry friction brings a pulley to rest inside the stick band;
@@ -78,9 +104,12 @@ def plant_params(rig: Rig, l0_zero) -> PlantParams:
     """
     w = winch_params(rig)
     winch = {k: getattr(w, k) for k in w._fields if k != "vmax"}
+    n = rig.n
     return PLANT.make(
-        rig.n, anchors=rig.anchors, attachments=rig.attachments, EA=rig.stiffness,
-        cA=rig.damping, **winch, l0_zero=l0_zero, w_stick=w.tau0 * STICK_TIME / w.J,
+        n, anchors=rig.anchors, attachments=rig.attachments, EA=rig.stiffness,
+        cA=rig.damping, **winch, l0_zero=l0_zero, model=rig.cable_codes, w=rig.cable_weight,
+        warm=np.full((n, 2), -1.0), fail=np.zeros(n, np.int64),
+        w_stick=w.tau0 * STICK_TIME / w.J,
         J_inv=1.0 / w.J, L_inv=1.0 / w.L, J_stick=w.J / STICK_TIME, mass=rig.mass,
         inertia=rig.inertia, gravity=GRAVITY)
 
@@ -122,23 +151,26 @@ def derivative(X, V, P, dX, T):
         qd = X[i_qd(n, i)]
         cur = X[i_current(n, i)]
         ox, oy, li, ux, uy = cable_geometry(P.anchors, P.attachments, i, x, y, cs, sn)
-        # d(d)/dt = -(v + omega x o)
-        ldot = -(ux * (vx - om * oy) + uy * (vy + om * ox))
         l0 = P.l0_zero[i] - P.r[i] * q
         l0dot = -P.r[i] * qd
-        s = li - l0
-        t = 0.0
-        if s > 0.0:
-            t = (P.EA[i] * s + P.cA[i] * (ldot - l0dot)) / l0
-            if t < 0.0:
-                t = 0.0
+        if P.model[i] == CATENARY:
+            fcx, fcy, t, t_drum = catenary_force(P, i, x + ox, y + oy, vx - om * oy,
+                                                 vy + om * ox, l0, l0dot)
+            fx += fcx
+            fy += fcy
+            mz += ox * fcy - oy * fcx
+        else:
+            # d(d)/dt = -(v + omega x o)
+            ldot = -(ux * (vx - om * oy) + uy * (vy + om * ox))
+            t = straight_tension(li, l0, P.EA[i], P.cA[i], ldot, l0dot)
+            t_drum = t
+            fx += t * ux
+            fy += t * uy
+            mz += t * (ox * uy - oy * ux)
         T[i] = t
-        fx += t * ux
-        fy += t * uy
-        mz += t * (ox * uy - oy * ux)
         # winch
         tau_m = P.N[i] * P.Kt[i] * cur
-        tau = tau_m - t * P.r[i] - P.c[i] * qd
+        tau = tau_m - t_drum * P.r[i] - P.c[i] * qd
         if abs(qd) > P.w_stick[i]:
             tf = -P.tau0[i] if qd > 0 else P.tau0[i]
         else:
@@ -159,6 +191,50 @@ def derivative(X, V, P, dX, T):
     dX[I_OMEGA] = mz / P.inertia
 
 
+@njit(cache=True, error_model="numpy")
+def catenary_force(P, i, bx, by, vbx, vby, l0, l0dot):
+    """Force of catenary cable ``i`` on the platform at attachment point (bx, by) m moving at
+    (vbx, vby) m/s, unstrained length ``l0`` m changing at ``l0dot`` m/s: (fx, fy) N, the
+    tension at the platform and at the anchor (drum), N. Warm-started from, and updating,
+    ``P.warm[i]``; a failed solve counts in ``P.fail[i]`` and gives no force."""
+    ax = P.anchors[i, 0]
+    ay = P.anchors[i, 1]
+    dx = bx - ax
+    dy = by - ay
+    sx = 1.0 if dx >= 0.0 else -1.0
+    EA = P.EA[i]
+    w = P.w[i]
+    Fx, Fz, st, _ = catenary_solve(abs(dx), dy, l0, EA, w, P.warm[i, 0], P.warm[i, 1])
+    if st == FAILED:
+        P.fail[i] += 1
+        P.warm[i, 0] = -1.0
+        return 0.0, 0.0, 0.0, 0.0
+    P.warm[i, 0] = Fx if Fx > 0.0 else -1.0
+    P.warm[i, 1] = Fz
+    FzA = Fz - w * l0
+    if st == SLACK or Fx <= 0.0:
+        # a vertical or folded cable: its static force, no damping
+        return -sx * Fx, -Fz, math.sqrt(Fx * Fx + Fz * Fz), math.sqrt(Fx * Fx + FzA * FzA)
+    _, _, Jxx, Jxz, Jzz, gx, gz, TA, TB = catenary_offsets(Fx, Fz, l0, EA, w)
+    det = Jxx * Jzz - Jxz * Jxz
+    # local end velocity relative to the cable's own growth, then beta K (v - g l0')
+    ux = sx * vbx - gx * l0dot
+    uz = vby - gz * l0dot
+    beta = P.cA[i] / EA
+    dFx = beta * (Jzz * ux - Jxz * uz) / det
+    dFz = beta * (Jxx * uz - Jxz * ux) / det
+    Gx = Fx + dFx
+    Gz = Fz + dFz
+    axial = (dFx * Fx + dFz * Fz) / TB  # the damping's share along the end tangent
+    if Gx * Fx + Gz * Fz <= 0.0:
+        # damping would push: a cable only pulls
+        return 0.0, 0.0, 0.0, 0.0
+    t_anchor = TA + axial
+    if t_anchor < 0.0:
+        t_anchor = 0.0
+    return -sx * Gx, -Gz, math.sqrt(Gx * Gx + Gz * Gz), t_anchor
+
+
 def initial_state(rig: Rig, pose, tensions) -> tuple[np.ndarray, np.ndarray]:
     """Static state at ``pose`` with cables pre-stretched to carry ``tensions``.
 
@@ -176,23 +252,44 @@ def initial_state(rig: Rig, pose, tensions) -> tuple[np.ndarray, np.ndarray]:
         Platform at rest at ``pose``, pulley angles 0, motor currents holding the cable
         torques ``T r / (N Kt)`` (friction would hold them too; this is the smooth choice).
     l0_zero : ndarray, shape (n,), m
-        Unstretched lengths at ``q = 0``: ``l / (1 + T / EA)``.
+        Unstretched lengths at ``q = 0``: ``l / (1 + T / EA)`` for straight cables, the
+        catenary's that carries ``T`` at the platform for sagging ones.
+
+    Raises
+    ------
+    CableSolveError
+        No catenary carries a cable's tension at the pose.
     """
     t = np.asarray(tensions, float)
     n = rig.n
-    lengths = cable_lengths(rig, pose)
-    l0 = lengths / (1.0 + t / rig.stiffness)
+    if rig.sagging:
+        from ..model.equilibrium import cable_states, unstrained_lengths
+
+        l0 = unstrained_lengths(rig, pose, t)
+        bad = ~np.isfinite(l0)
+        if np.any(bad):
+            raise CableSolveError(
+                f"cable {int(np.flatnonzero(bad)[0]) + 1}: no catenary carries the initial "
+                "tension at the start pose", cable=int(np.flatnonzero(bad)[0]) + 1, time=0.0)
+        drum = cable_states(rig, pose, l0).tension_anchor  # the winch holds the anchor's end
+    else:
+        lengths = cable_lengths(rig, pose)
+        l0 = lengths / (1.0 + t / rig.stiffness)
+        drum = t
     X = np.zeros(STATE.size(n))
     X[STATE.slice("pose", n)] = pose
     w = winch_params(rig)
     zero = np.zeros(n)
-    torque, _ = required_torque(w, zero, zero, t, 1.0)  # at rest: T r
+    torque, _ = required_torque(w, zero, zero, drum, 1.0)  # at rest: T r
     X[STATE.slice("current", n)] = motor_current(w, torque)
     return X, l0
 
 
 def energy(params: PlantParams, X) -> dict:
     """Mechanical and magnetic energy of a state (for the energy-conservation check), J.
+
+    Straight cables only (the elastic energy is ``EA s^2 / (2 l0)``); a rig with sagging
+    cables is refused.
 
     Parameters
     ----------
@@ -207,6 +304,8 @@ def energy(params: PlantParams, X) -> dict:
     """
     P = params
     n = P.anchors.shape[0]
+    if np.any(np.asarray(P.model) != 0):
+        raise ValueError("energy: the elastic energy of catenary cables is not implemented")
     S = STATE.view(np.asarray(X, float), n)
     pose = np.stack([S.x, S.y, S.theta], -1)
     dx, dy, _, _ = geometry(P.anchors, P.attachments, pose)

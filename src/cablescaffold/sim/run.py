@@ -128,6 +128,10 @@ def simulate(scenario="paper-sim", force: bool = False, progress=None,
     stage("loop")
     if progress is not None:
         progress(1.0)
+    if code == 3:
+        from .integrator import check_cable_solves
+
+        check_cable_solves(params, kf * dt)
     if code != 0:
         raise SimulationDiverged(
             f"scenario '{sc.name}': the simulation diverged at t = {kf * dt:.4f} s "
