@@ -311,13 +311,13 @@ class RigConsole:
 
     def reference_pose(self) -> np.ndarray | None:
         """The firmware's reference pose (forward kinematics of its reference counts)."""
-        from ..model.kinematics import forward_kinematics
+        from ..model.equilibrium import encoder_poses
 
         tl = self._latest()
         if tl is None or self.home_pose is None:
             return None
         guess = self.home_pose if self._guess is None else self._guess
-        return forward_kinematics(self.rig, self._lengths(tl["ref"]), guess=guess).pose
+        return encoder_poses(self.rig, self._lengths(tl["ref"]), self.home_pose, guess)
 
     # ---- life cycle ------------------------------------------------------------------------
 
@@ -608,10 +608,15 @@ class RigConsole:
                                                                      self.rig.attachments):
             self._refuse(f"run: scenario '{sc.name}' is for rig '{sc.rig.name}', this console "
                          f"drives '{self.rig.name}'", "scenario")
-        onboard_ok = sc.trajectory_spec.get("type") == "trapezoid" and sc.plan == "pi"
+        onboard_ok = (sc.trajectory_spec.get("type") == "trapezoid" and sc.plan == "pi"
+                      and not sc.rig.sagging)
         if mode is None:
             mode = "onboard" if onboard_ok else "stream"
         V.choice("mode", mode, ("onboard", "stream"), error=ConsoleRefused)
+        if mode == "onboard" and sc.rig.sagging:
+            self._refuse(f"run: rig '{sc.rig.name}' has sagging cables: the firmware's own "
+                         "MOVE computes straight-cable lengths; choose stream (the host plans "
+                         "the catenary's lengths)", "mode")
         if mode == "onboard" and sc.plan != "pi":
             self._refuse(f"run: scenario '{sc.name}' streams the plan of {sc.plan} (its "
                          "feed-forward): choose stream", "mode")
@@ -795,7 +800,8 @@ class RigConsole:
 
     def snapshot(self) -> dict:
         """The live state (from the latest telemetry frame; never waits for the rig)."""
-        from ..model.kinematics import cable_lengths, forward_kinematics
+        from ..model.equilibrium import encoder_poses
+        from ..model.kinematics import cable_lengths
         from ..model.statics import tensions
 
         s, mon = self.session, self.monitor
@@ -845,17 +851,24 @@ class RigConsole:
             else:
                 L = np.stack([self._lengths(counts), self._lengths(refc)])
                 guess = self.home_pose if self._guess is None else self._guess
-                fk = forward_kinematics(self.rig, L, guess=np.stack([guess, guess]))
-                pose, rpose = fk.pose[0], fk.pose[1]
+                both = encoder_poses(self.rig, L, self.home_pose, np.stack([guess, guess]))
+                pose, rpose = both[0], both[1]
                 self._guess = pose
                 geo = cable_lengths(self.rig, pose)
                 res = tensions(self.rig, pose)
                 t = np.nan_to_num(np.asarray(res.tensions, float))
-                slack = (t <= np.asarray(self.rig.t_min, float) + 1e-6) | (
-                    L[0] - geo > SLACK_RESIDUAL)
+                # a straight cord longer than its chord hangs slack; a sagging one is judged
+                # by its tension alone (its encoder length is not its chord)
+                loose = (L[0] - geo > SLACK_RESIDUAL) if not self.rig.sagging else False
+                slack = (t <= np.asarray(self.rig.t_min, float) + 1e-6) | loose
                 snap = {"pose": _r(pose, 5), "ref_pose": _r(rpose, 5), "len": _r(L[0], 5),
                         "ten": _r(t, 3), "slack": [int(v) for v in slack],
                         "holdable": bool(res.feasible)}
+                if self.rig.sagging and res.cables is not None:
+                    from ..model.equilibrium import cable_shapes
+
+                    snap["shape"] = [[_r(p, 4) for p in c] for c in
+                                     cable_shapes(self.rig, pose, res.cables, 12)]
                 self._snap_key, self._snap = key, snap
                 out.update(snap)
         return out

@@ -55,6 +55,7 @@ __all__ = [
     "cable_states",
     "unstrained_lengths",
     "cable_shapes",
+    "encoder_poses",
     "MAX_ITER",
     "TENSION_RTOL",
 ]
@@ -683,6 +684,43 @@ def solve_forward(rig: Rig, unstrained, guess=None, wrench=None) -> ForwardResul
     return ForwardResult(pose=poses.reshape(*batch, 3), residual=residual.reshape(batch),
                          converged=ok.reshape(batch), iterations=iters.reshape(batch),
                          cables=_reshape_states(cs, batch))
+
+
+def encoder_poses(rig: Rig, encoder_lengths, home_pose, guess, pretension: float = 0.0):
+    """Platform poses from what the encoders measure since homing.
+
+    The encoders count the unstrained length each drum pays out. A run's (and the plan's)
+    encoder length is ``l_home + (L0 - L0_home)``: the chord at the home pose plus the change
+    of unstrained length. For straight cables the pose is the geometric forward kinematics of
+    those lengths (the stretch left out, as the paper's rig does); for sagging cables it is
+    the platform's equilibrium (:func:`solve_forward`) with ``L0 = L0_home + (encoder length
+    - l_home)``, ``L0_home`` the unstrained lengths that hold the platform at home with the
+    resting tensions (:func:`cablescaffold.model.statics.resting_tensions`, ``pretension``).
+
+    Parameters
+    ----------
+    rig : Rig
+    encoder_lengths : array_like, shape (..., n), m
+    home_pose : array_like, shape (3,), (m, m, rad)
+    guess : array_like, shape (3,) or (..., 3), (m, m, rad)
+    pretension : float, N
+
+    Returns
+    -------
+    ndarray, shape (..., 3), (m, m, rad)
+    """
+    from .kinematics import cable_lengths, forward_kinematics
+    from .statics import resting_tensions
+
+    L = np.asarray(encoder_lengths, float)
+    if L.shape[0] == 0:
+        return np.zeros((0, 3))
+    if not rig.sagging:
+        return forward_kinematics(rig, L, guess=guess).pose
+    home = np.asarray(home_pose, float)
+    l_home = cable_lengths(rig, home)
+    L0_home = unstrained_lengths(rig, home, resting_tensions(rig, home, pretension))
+    return solve_forward(rig, L - l_home + L0_home, guess=guess).pose
 
 
 def cable_shapes(rig: Rig, pose, states: CableStates, points: int = 24) -> np.ndarray:

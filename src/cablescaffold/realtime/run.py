@@ -232,12 +232,10 @@ class RunResult:
     files: dict = field(default_factory=dict)
 
 
-def _fk_track(rig, lengths: np.ndarray, guess: np.ndarray) -> np.ndarray:
-    from ..model.kinematics import forward_kinematics
+def _fk_track(sc, lengths: np.ndarray, guess: np.ndarray, home_pose) -> np.ndarray:
+    from ..model.equilibrium import encoder_poses
 
-    if lengths.shape[0] == 0:
-        return np.zeros((0, 3))
-    return forward_kinematics(rig, lengths, guess=guess).pose
+    return encoder_poses(sc.rig, lengths, home_pose, guess, sc.pretension)
 
 
 def result_from_telemetry(sc, ref, cfg, frames: list, tick0: int, home_pose, status="ok"):
@@ -273,7 +271,7 @@ def measured_result(sc, ref, cfg, k, counts, refc, pwm, adc, home_pose, status="
     lengths = l_home - counts / cpm
     lengths_ref = l_home - refc / cpm
     pose_ref = ref.pose[k] if T else np.zeros((0, 3))
-    pose = _fk_track(rig, lengths, pose_ref)
+    pose = _fk_track(sc, lengths, pose_ref, home_pose)
     nan = np.full((T, n), np.nan)
     volt = pwm / levels * vmax
     cur = adc * amps_per * np.where(pwm < 0, -1.0, 1.0)

@@ -40,6 +40,10 @@ class SimulationResult:
     scenario : Scenario
     feasibility : dict
         Result of the workspace check (``ok``, first failure time/pose/reason).
+    cables : CableStates or None
+        For a rig with sagging cables: each cable's unstrained length, tension at the anchor
+        (the drum), sag and shape at every sample, shapes (T, n)
+        (:class:`cablescaffold.model.equilibrium.CableStates`); None for straight cables.
     """
 
     t: np.ndarray
@@ -62,6 +66,7 @@ class SimulationResult:
     status: str = "ok"
     feasibility: dict = field(default_factory=dict)
     metrics: dict = field(default_factory=dict)
+    cables: object = None
 
     @property
     def n(self) -> int:
@@ -91,7 +96,28 @@ class SimulationResult:
             cols[f"current{s}"] = self.current[:, i]
             cols[f"q{s}"] = self.q[:, i]
             cols[f"power{s}"] = self.power_mech[:, i]
+        if self.cables is not None:
+            for i in range(self.n):
+                s = i + 1
+                cols[f"l{s}_unstrained"] = self.cables.unstrained_length[:, i]
+                cols[f"tension{s}_anchor"] = self.cables.tension_anchor[:, i]
+                cols[f"sag{s}"] = self.cables.sag[:, i]
         return cols
+
+    def cable_shapes(self, k: int, points: int = 24):
+        """Points along every cable at sample ``k``: (n, points, 2), m, from the anchor to
+        the attachment; the catenaries of a sagging rig, straight chords otherwise."""
+        from ..model.equilibrium import cable_shapes
+        from ..model.kinematics import attachment_points
+
+        if self.cables is None:
+            att = attachment_points(self.rig, self.pose[k])
+            f = np.linspace(0.0, 1.0, points)[None, :, None]
+            a = np.asarray(self.rig.anchors)[:, None, :]
+            return a + f * (att[:, None, :] - a)
+        states = type(self.cables)(**{key: np.asarray(getattr(self.cables, key))[k]
+                                      for key in self.cables.__dataclass_fields__})
+        return cable_shapes(self.rig, self.pose[k], states, points)
 
     def to_csv(self, path: str | Path) -> Path:
         """Write the time series as CSV: a header of bare column names, SI values."""

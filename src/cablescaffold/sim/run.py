@@ -152,6 +152,11 @@ def simulate(scenario="paper-sim", force: bool = False, progress=None,
         qd=qd, voltage=volt, current=cur, duty=log_duty.T, power_mech=pm, power_elec=pe,
         counts=log_counts.T, scenario=sc, status=status, feasibility=verdict.as_dict(),
     )
+    if true_rig.sagging:
+        from ..model.equilibrium import cable_states
+
+        # every sample's catenaries from the plant's unstrained lengths (the drums' angles)
+        res.cables = cable_states(true_rig, pose, l0z - true_rig.pulley_radius * q)
     stage("post")
     res.metrics = compute_metrics(res)
     stage("metrics")

@@ -444,14 +444,20 @@ def _run_bytes(n: int, samples: float, noise: bool) -> float:
 
 
 def _check_firmware(sc: Scenario) -> None:
-    """What the firmware core in the loop needs: its four cables, a trapezoid for its own
-    MOVE, a rate its configuration accepts."""
+    """What the firmware core in the loop needs: its four cables, a trapezoid and straight
+    cables for its own MOVE, a rate its configuration accepts."""
     from ..protocol import BY_NAME, CABLES
 
     if sc.rig.n != CABLES:
         raise ScenarioError(f"controller.type: the firmware drives {CABLES} cables, the rig "
                             f"has {sc.rig.n}", "controller.type")
     kind = sc.trajectory_spec.get("type") if isinstance(sc.trajectory_spec, dict) else None
+    if sc.reference == "onboard" and sc.rig.sagging:
+        raise ScenarioError(
+            f"controller.reference: the firmware's own MOVE computes straight-cable lengths "
+            f"(its on-board inverse kinematics has no sag); rig '{sc.rig.name}' has sagging "
+            "cables, whose unstrained lengths the host plans with the catenary: use reference "
+            "= \"stream\"", "controller.reference")
     if sc.reference == "onboard" and sc.plan != "pi":
         raise ScenarioError(f"controller.plan: the firmware's own MOVE has no feed-forward; "
                             f"plan = \"{sc.plan}\" needs reference = \"stream\"",

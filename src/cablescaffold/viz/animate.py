@@ -171,7 +171,9 @@ def _scene(result, fps: float, dpi: int):
         a.set_animated(True)
 
     def update(j):
-        segs = np.stack([rig.anchors, att[j]], 1)
+        # the chords, or a sagging rig's catenaries through their points
+        segs = (np.stack([rig.anchors, att[j]], 1) if result.cables is None
+                else result.cable_shapes(idx[j], 16))
         taut = ~slack(rig, T[j])
         cords.set_segments(segs[taut])
         cords.set_array(T[j][taut])

@@ -554,10 +554,13 @@ def _instants(result, count: int) -> np.ndarray:
     return np.unique(np.clip(np.searchsorted(result.t, times), 0, len(result.t) - 1))
 
 
-def draw_platform(ax, rig, pose, tensions=None, color="C3", label=None, cord_label=None):
+def draw_platform(ax, rig, pose, tensions=None, color="C3", label=None, cord_label=None,
+                  shapes=None):
     """Draw the platform outline at ``pose`` and its cords from anchors to attachments.
 
-    A cord whose tension is at or below the slack threshold is drawn dashed.
+    A cord whose tension is at or below the slack threshold is drawn dashed; ``shapes``
+    (n, k, 2), m, draws each cord through its points (a sagging cable's catenary,
+    :meth:`~cablescaffold.sim.result.SimulationResult.cable_shapes`) instead of its chord.
     """
     from ..model.kinematics import attachment_points, platform_corners
     from ..model.statics import slack as slack_mask
@@ -569,7 +572,9 @@ def draw_platform(ax, rig, pose, tensions=None, color="C3", label=None, cord_lab
     loose = None if tensions is None else slack_mask(rig, tensions)
     for i, (a, p) in enumerate(zip(rig.anchors, att, strict=True)):
         slack = loose is not None and bool(loose[i])
-        ax.plot([a[0], p[0]], [a[1], p[1]], color="0.1", lw=0.7, alpha=0.7,
+        xs, ys = ([a[0], p[0]], [a[1], p[1]]) if shapes is None else (shapes[i][:, 0],
+                                                                       shapes[i][:, 1])
+        ax.plot(xs, ys, color="0.1", lw=0.7, alpha=0.7,
                 ls=(0, (3, 2)) if slack else "-", zorder=4,
                 label=cord_label if i == 0 else None)
 
@@ -611,7 +616,9 @@ def figure_workspace_path(result, instants: int = 5, resolution: int = 120):
             for j, k in enumerate(idx):
                 draw_platform(ax, rig, pa[k], result.tensions[k], color="C3",
                               label="platform at the times shown" if j == 0 else None,
-                              cord_label="cords (dashed: slack)" if j == 0 else None)
+                              cord_label="cords (dashed: slack)" if j == 0 else None,
+                              shapes=None if result.cables is None
+                              else result.cable_shapes(k))
                 # labels alternate above and below the platform so close instants stay legible
                 dy = 0.035 if j % 2 == 0 else -0.035
                 ax.annotate(f"t = {result.t[k]:.1f} s", pa[k, :2], (pa[k, 0], pa[k, 1] + dy),

@@ -262,7 +262,10 @@
       const slack = s.slack && s.slack[i], t = s.ten ? s.ten[i] : 0;
       g.strokeStyle = slack ? "#9e9e9e" : tensionColor(t, tref);
       g.lineWidth = slack ? 1.5 : 3; g.setLineDash(slack ? [2, 4] : []);
-      g.beginPath(); g.moveTo(X(ax), Y(ay)); g.lineTo(X(att[i][0]), Y(att[i][1])); g.stroke();
+      g.beginPath(); g.moveTo(X(ax), Y(ay));
+      if (s.shape && s.shape[i]) s.shape[i].forEach((p) => g.lineTo(X(p[0]), Y(p[1])));  // a sagging rope's catenary
+      else g.lineTo(X(att[i][0]), Y(att[i][1]));
+      g.stroke();
       g.setLineDash([]);
       const mx = (ax + att[i][0]) / 2, my = (ay + att[i][1]) / 2;
       g.fillStyle = COLORS[i]; g.font = "bold 12px system-ui";
