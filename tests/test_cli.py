@@ -53,10 +53,19 @@ def test_ik_plain_shows_lengths_with_units():
 
 def test_ik_json():
     d = run_json("ik", "0.1", "0.1", "0")
-    assert set(d) == {"pose", "lengths", "inside_frame"}
+    assert set(d) == {"pose", "lengths", "inside_frame", "cable_model", "feasible", "cables"}
     assert d["pose"] == [0.1, 0.1, 0.0]
     # JSON floats are written with repr: exact
     np.testing.assert_array_equal(d["lengths"], cable_lengths(RIG, [0.1, 0.1, 0.0]))
+    # the per-cable interface: straight cables have no sag and one tension along them
+    keys = {"unstrained_length", "chord_length", "tension_platform", "tension_anchor", "sag",
+            "angle_anchor", "angle_platform"}
+    assert [set(c) for c in d["cables"]] == [keys] * RIG.n
+    for c, chord in zip(d["cables"], d["lengths"], strict=True):
+        assert c["sag"] == 0.0 and c["tension_platform"] == c["tension_anchor"]
+        assert c["chord_length"] == pytest.approx(chord, rel=1e-15)
+        # a straight cable leaves the anchor and the platform in opposite directions
+        assert abs(abs(c["angle_anchor"] - c["angle_platform"]) - math.pi) < 1e-12
 
 
 def test_ik_negative_angle_and_degrees():

@@ -79,6 +79,7 @@ def namespace_rig(anchors, attachments, t_min=0.0, t_max=80.0):
     return SimpleNamespace(n=n, anchors=np.ascontiguousarray(anchors, float),
                            attachments=np.ascontiguousarray(attachments, float),
                            t_min=np.full(n, float(t_min)), t_max=np.full(n, float(t_max)),
+                           tension_limit=np.full(n, float(t_max)), sagging=False,
                            weight=PAPER.weight.copy())
 
 
@@ -485,6 +486,7 @@ def test_warm_margin_check_respects_the_other_bound(seed):
     rig = random_rig(n, rng)
     lo = rng.uniform(0.0, 2.0, n)
     rig.t_min, rig.t_max = lo, lo + rng.uniform(0.2, 6.0, n)
+    rig.tension_limit = rig.t_max
     poses = np.column_stack([rng.uniform(0.1, 0.5, 2000), rng.uniform(0.05, 0.65, 2000),
                              rng.uniform(-0.6, 0.6, 2000)])
     res = S.tensions(rig, poses, method="mid")  # warm starts along the batch

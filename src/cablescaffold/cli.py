@@ -485,6 +485,8 @@ def rig_show(
     as_json: JsonOpt = False,
 ) -> None:
     """Print a rig readably, or as a rig file to start your own from."""
+    import numpy as np
+
     from .model.rig import SCHEMA, rig_to_dict, rig_to_toml
 
     r = _load(name)
@@ -503,8 +505,11 @@ def rig_show(
         for key, f in fields.items():
             v = d[sec].get(key)
             if v is None:
-                v = r.value(sec, key).tolist()
-                shown = f"{v[0]:g} (derived)" if all(x == v[0] for x in v) else f"{v} (derived)"
+                raw = r.value(sec, key)
+                v = list(raw) if isinstance(raw, tuple) else np.atleast_1d(raw).tolist()
+                same = all(x == v[0] for x in v)
+                first = v[0] if isinstance(v[0], str) else f"{v[0]:g}"
+                shown = f"{first} (derived)" if same else f"{v} (derived)"
             else:
                 shown = json.dumps(v)
             unit = "" if f.unit in ("", "1") else f" {f.unit}"
