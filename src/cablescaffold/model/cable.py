@@ -292,16 +292,21 @@ def _newton(h, v, c, L0, EA, w, Fx0, Fz0, tol):
     rz = z - v
     r2 = rx * rx + rz * rz
     for it in range(NEWTON_MAX_ITER):
-        if r2 <= tol * tol:
-            return Fx, Fz, OK, it
         det = Jxx * Jzz - Jxz * Jxz
         dFx = -(Jzz * rx - Jxz * rz) / det
         dFz = -(Jxx * rz - Jxz * rx) / det
         if not (math.isfinite(dFx) and math.isfinite(dFz)):
+            if r2 <= tol * tol:
+                return Fx, Fz, OK, it
             return Fx, Fz, FAILED, it
-        if abs(dFx) + abs(dFz) <= NEWTON_FINAL_STEP * (Fx + abs(Fz)):
-            # inside the quadratic basin (see catenary_for_tension)
-            return Fx + dFx, Fz + dFz, OK, it + 1
+        if r2 <= tol * tol or abs(dFx) + abs(dFz) <= NEWTON_FINAL_STEP * (Fx + abs(Fz)):
+            # converged, or inside the quadratic basin: the step already computed is taken
+            # without evaluating its result (its error is of the order of its square), which
+            # brings the force to rounding (an end point within tol can still leave the force
+            # off by tol times the axial stiffness EA / L0)
+            if Fx + dFx > 0.0:
+                return Fx + dFx, Fz + dFz, OK, it + 1
+            return Fx, Fz, OK, it
         # keep the horizontal force positive: at most a tenth of the way to zero per step
         a = 1.0
         if Fx + dFx < 0.1 * Fx:
@@ -404,19 +409,15 @@ def catenary_for_tension(h, v, TB, EA, w, phi0, L00):
         a11 = -Jxx * Fz + Jxz * Fx
         a21 = -Jxz * Fz + Jzz * Fx
         det = a11 * gz - gx * a21
-        # the sensitivity to TB at this point: J (cos, sin) + [a g] (phi', L0') = 0
-        if rx * rx + rz * rz <= tol * tol:
-            bx = -(Jxx * cp + Jxz * sp)
-            bz = -(Jxz * cp + Jzz * sp)
-            dphi = (bx * gz - gx * bz) / det
-            return L0, Fx, Fz, cp - TB * sp * dphi, sp + TB * cp * dphi, OK, it
         dphi = -(rx * gz - gx * rz) / det
         dL0 = -(a11 * rz - a21 * rx) / det
         if not (math.isfinite(dphi) and math.isfinite(dL0)):
             return L0, Fx, Fz, 0.0, 0.0, FAILED, it
-        if abs(dphi) <= NEWTON_FINAL_STEP and abs(dL0) <= NEWTON_FINAL_STEP * L0:
-            # inside the quadratic basin: this last step leaves a residual of the order of
-            # its square, below the tolerance; the sensitivity is that of the point before
+        if (rx * rx + rz * rz <= tol * tol
+                or (abs(dphi) <= NEWTON_FINAL_STEP and abs(dL0) <= NEWTON_FINAL_STEP * L0)):
+            # converged, or inside the quadratic basin: the last step is taken (its residual
+            # is of the order of its square); the sensitivity to TB is that of this point,
+            # from J (cos, sin) + [a g] (phi', L0') = 0
             bx = -(Jxx * cp + Jxz * sp)
             bz = -(Jxz * cp + Jzz * sp)
             dph = (bx * gz - gx * bz) / det

@@ -77,6 +77,8 @@ INFEASIBLE_ITER = 12
 REASON_CABLE = 6
 REASON_TEXT = ("a cable cannot hold the pose: no catenary through its anchor and attachment "
                "carries the tension the platform needs (it would hang slack)")
+# Reason code of a pose whose fixed point did not settle within MAX_ITER iterations.
+REASON_UNSETTLED = 7
 # Forward problem: Newton on the wrench residual; converged below this fraction of the
 # platform's weight (forces) and of weight * platform size (moments).
 FK_RTOL = 1e-11
@@ -143,7 +145,8 @@ class Equilibrium:
         The tension distribution: ``tensions`` are the platform-end tensions (N), with its
         feasibility, wrench closure, slack cables, reasons and margins, as
         :func:`cablescaffold.model.statics.tensions` gives them for straight cables (a pose
-        where a catenary cannot carry its tension is infeasible, reason 6).
+        where a catenary cannot carry its tension is infeasible, reason 6; one where the
+        fixed point did not settle, reason 7).
     cables : CableStates
     iterations : int
         Fixed-point iterations used (0 for straight cables).
@@ -590,6 +593,11 @@ def solve_inverse(rig: Rig, poses, wrench=None, method: str = "min", previous=No
     cs = CableStates(**{**cs.__dict__, "unstrained_length": L0})
     res = _residual(rig, cs.force_platform, P, wr)
     result = statics._with_cable_failures(result, failed, REASON_CABLE, T, lo, hi)
+    # a pose whose tensions did not settle is not held (the fixed point oscillates only at
+    # the edge of the workspace, between a distribution and none)
+    unsettled = np.asarray(result.feasible) & ~converged
+    if np.any(unsettled):
+        result = statics._with_cable_failures(result, unsettled, REASON_UNSETTLED, T, lo, hi)
     return Equilibrium(poses=P.reshape(*batch, 3), statics=_reshape_result(result, batch),
                        cables=_reshape_states(cs, batch), iterations=it,
                        converged=converged.reshape(batch), residual=res.reshape(batch))

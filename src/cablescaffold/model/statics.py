@@ -59,6 +59,8 @@ REASONS = {
     5: "no solution of the tension program",
     6: "a cable cannot hold the pose: no catenary through its anchor and attachment carries "
        "the tension the platform needs (it would hang slack)",
+    7: "the sagging cables' directions and the tensions do not settle (the fixed point of "
+       "the sag-aware distribution oscillates: a pose at the edge of the workspace)",
 }
 
 

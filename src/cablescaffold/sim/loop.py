@@ -18,6 +18,7 @@ from numba import njit
 from .. import packs as _packs
 from ..control import controller as _controller
 from ..control.controller import controller_update
+from ..model import cable as _cable
 from ..model import kernels as _kernels
 from ..packs import STATE
 from . import integrator as _integrator
@@ -118,7 +119,8 @@ def _make_run(size: int, stamp: int):
 
 # packs: the state layout and the packs' fields, which sim/state.py's offsets and the kernels'
 # attribute reads come from
-_STAMP = _source_stamp(_plant, _integrator, _sensors, _state, _controller, _kernels, _packs)
+_STAMP = _source_stamp(_plant, _integrator, _sensors, _state, _controller, _kernels, _cable,
+                       _packs)
 # One compiled loop per state length, made on first use and cached on disk by numba: the
 # closure's cells (size, stamp) are part of numba's cache key, so each specialisation is its
 # own, stable entry of the one index of ``_run`` (tests/test_tensions_any_n.py checks that

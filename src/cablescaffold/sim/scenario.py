@@ -511,7 +511,9 @@ def check_run(sc: Scenario) -> None:
              f"control samples (duration {duration:g} s * controller.rate {rate:g} Hz)",
              error=ScenarioError)
     sub = substeps(period, step) if math.isfinite(period / step) else math.inf
-    V.budget("plant.step", sub * (samples - 1), MAX_PLANT_STEPS,
+    # at least one period's sub-steps (a run of one sample steps no period, but its step
+    # count still reaches the compiled loop as a machine integer)
+    V.budget("plant.step", sub * max(samples - 1, 1), MAX_PLANT_STEPS,
              f"plant steps (duration {duration:g} s / plant.step {step:g} s)",
              error=ScenarioError)
     V.budget("duration", _run_bytes(sc.rig.n, samples, sc.current_noise > 0), MAX_RUN_BYTES,
