@@ -27,6 +27,8 @@ __all__ = [
     "check_motion",
     "MotionCheck",
     "DEFAULT_RESOLUTION",
+    "SagComparison",
+    "sag_comparison",
 ]
 
 DEFAULT_RESOLUTION = 200  # grid points per axis of a workspace map
@@ -362,3 +364,115 @@ def check_poses(rig: Rig, times, poses, wrenches=None) -> PoseEvaluation:
     if not verdict.ok:
         raise verdict.error()
     return evaluate_poses(rig, poses, wrenches)
+
+
+@dataclass(frozen=True)
+class SagComparison:
+    """The straight cable model against the catenary over a grid of positions (one angle).
+
+    Where both models hold the platform, what the straight model gets wrong: the unstrained
+    lengths the drums would be commanded with, and the largest tension along each rope.
+
+    Attributes
+    ----------
+    rig : Rig
+        The rig with its sagging cables.
+    x, y : ndarray, shapes (nx,), (ny,), m
+    theta : float, rad
+    inside : ndarray of bool, shape (ny, nx)
+        The platform fits in the frame.
+    feasible_catenary, feasible_straight : ndarray of bool, shape (ny, nx)
+        Held (inside the frame, tensions within the bounds) by each model.
+    length_error : ndarray, shape (ny, nx, n), m
+        Straight minus catenary unstrained length (NaN where either model fails).
+    tension_error : ndarray, shape (ny, nx, n), 1
+        Straight tension over the catenary's largest tension along the rope, minus one.
+    sag_ratio : ndarray, shape (ny, nx, n), 1
+        ``w L0 / T`` of each catenary (its weight over its tension at the platform): the
+        number that says whether sag matters (the sag is about a tenth of it times the
+        chord, and the straight model's errors grow with it).
+    sag : ndarray, shape (ny, nx, n), m
+    """
+
+    rig: Rig
+    x: np.ndarray
+    y: np.ndarray
+    theta: float
+    inside: np.ndarray
+    feasible_catenary: np.ndarray
+    feasible_straight: np.ndarray
+    length_error: np.ndarray
+    tension_error: np.ndarray
+    sag_ratio: np.ndarray
+    sag: np.ndarray
+
+    @property
+    def cell_area(self) -> float:
+        """Area of one grid cell, m^2."""
+        return float((self.x[1] - self.x[0]) * (self.y[1] - self.y[0]))
+
+    def summary(self) -> dict:
+        """The figures of the comparison (SI, JSON-ready)."""
+        both = self.feasible_catenary & self.feasible_straight
+        a = self.cell_area
+
+        def top(v):
+            v = np.abs(v[both])
+            return float(np.nanmax(v)) if v.size and np.any(np.isfinite(v)) else None
+
+        return {
+            "rig": self.rig.name, "theta": self.theta,
+            "area_catenary": float(self.feasible_catenary.sum() * a),
+            "area_straight": float(self.feasible_straight.sum() * a),
+            "area_lost": float((self.feasible_straight & ~self.feasible_catenary).sum() * a),
+            "area_gained": float((self.feasible_catenary & ~self.feasible_straight).sum() * a),
+            "max_length_error": top(self.length_error),
+            "max_tension_error": top(self.tension_error),
+            "max_sag": top(self.sag),
+            "max_sag_ratio": top(self.sag_ratio),
+        }
+
+
+def sag_comparison(rig: Rig, theta: float = 0.0, resolution=(121, 151)) -> SagComparison:
+    """Compare the straight and the catenary model of ``rig``'s cables over its frame.
+
+    Parameters
+    ----------
+    rig : Rig
+        A rig with sagging cables (its straight twin is ``rig.with_(cable_model=
+        "straight")``: the same ropes, massless along their chords).
+    theta : float, rad
+    resolution : (int, int)
+        Grid points along x and y.
+
+    Returns
+    -------
+    SagComparison
+    """
+    from .equilibrium import solve_inverse
+
+    if not rig.sagging:
+        raise InputError(f"rig '{rig.name}': no sagging cables to compare (cables.model "
+                         "catenary with a mass_per_length)", "rig")
+    nx, ny = resolution
+    xs = np.linspace(0.0, rig.frame_width, int(nx))
+    ys = np.linspace(0.0, rig.frame_height, int(ny))
+    X, Y = np.meshgrid(xs, ys)
+    poses = np.stack([X, Y, np.full_like(X, float(theta))], -1)
+    inside = inside_frame(rig, poses)
+    cat = solve_inverse(rig, poses)
+    flat = solve_inverse(rig.with_(cable_model="straight"), poses)
+    fc = inside & cat.statics.feasible
+    fs = inside & flat.statics.feasible
+    both = (fc & fs)[..., None]
+    nan = np.nan
+    top_c = np.maximum(cat.cables.tension_platform, cat.cables.tension_anchor)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        dl = np.where(both, flat.cables.unstrained_length - cat.cables.unstrained_length, nan)
+        dt = np.where(both, flat.cables.tension_platform / top_c - 1.0, nan)
+        ratio = np.where(fc[..., None], rig.cable_weight * cat.cables.unstrained_length
+                         / cat.cables.tension_platform, nan)
+    return SagComparison(rig=rig, x=xs, y=ys, theta=float(theta), inside=inside,
+                         feasible_catenary=fc, feasible_straight=fs, length_error=dl,
+                         tension_error=dt, sag_ratio=ratio,
+                         sag=np.where(fc[..., None], cat.cables.sag, nan))

@@ -41,6 +41,7 @@ __all__ = [
     "figure_workspace_path",
     "figure_kinds",
     "draw_platform",
+    "figure_sag_comparison",
 ]
 
 STYLE = {
@@ -79,9 +80,10 @@ def draw_frame(ax, rig) -> None:
     B, A = rig.frame_width, rig.frame_height
     ax.plot([0, B, B, 0, 0], [0, 0, A, A, 0], color="0.2", lw=1.5)
     ax.plot(rig.anchors[:, 0], rig.anchors[:, 1], "s", color="0.2", ms=6)
+    off = 0.012 * max(A, B) / 0.7  # label offset, scaled with the frame: 12 mm on the paper's
     for i, (x, y) in enumerate(rig.anchors, start=1):
-        dx = 0.012 if x < B / 2 else -0.012
-        dy = 0.012 if y < A / 2 else -0.012
+        dx = off if x < B / 2 else -off
+        dy = off if y < A / 2 else -off
         ax.annotate(str(i), (x, y), (x + dx, y + dy), ha="center", va="center", fontsize=8)
     ax.set_aspect("equal")
     pad = 0.03 * max(A, B)
@@ -680,3 +682,76 @@ def write_figures(result, out_dir, kinds=None) -> list[Path]:
     for k in kinds or figure_kinds(result):
         paths.append(save_figure(plot(result, k), d / FIGURES[k][1]))
     return paths
+
+
+def figure_sag_comparison(cmp):
+    """How wrong the straight cable model is on a rig with sagging cables: four maps.
+
+    (a) the largest error of the commanded unstrained length over the cables, mm; (b) the
+    largest error of the rope tension, % of the catenary's largest tension along the rope;
+    (c) where the straight model holds the platform and the catenary does not (lost), or
+    the other way (gained); (d) the largest ``w L0 / T`` over the cables, the ratio that
+    says when sag matters.
+
+    Parameters
+    ----------
+    cmp : cablescaffold.model.workspace.SagComparison
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
+    import warnings
+
+    from matplotlib.colors import ListedColormap
+
+    rig = cmp.rig
+    X, Y = np.meshgrid(cmp.x, cmp.y)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)  # all-NaN cells: outside both models
+        dl = np.nanmax(np.abs(cmp.length_error), -1) * 1e3
+        dt = np.nanmax(np.abs(cmp.tension_error), -1) * 100
+        ratio = np.nanmax(cmp.sag_ratio, -1)
+    status = np.full(X.shape, np.nan)
+    status[cmp.feasible_catenary & cmp.feasible_straight] = 0
+    status[cmp.feasible_straight & ~cmp.feasible_catenary] = 1
+    status[cmp.feasible_catenary & ~cmp.feasible_straight] = 2
+    s = cmp.summary()
+    with plt.rc_context(STYLE):
+        fig, axs = plt.subplots(2, 2, figsize=(10.5, 11.0), constrained_layout=True)
+        panels = [
+            (axs[0, 0], dl, "viridis", "largest length error, mm",
+             "(a) unstrained length, straight - catenary"
+             + (f" (up to {s['max_length_error'] * 1e3:.1f} mm)"
+                if s["max_length_error"] is not None else "")),
+            (axs[0, 1], dt, "magma", "largest tension error, %",
+             "(b) rope tension, straight vs catenary"
+             + (f" (up to {s['max_tension_error'] * 100:.1f} %)"
+                if s["max_tension_error"] is not None else "")),
+        ]
+        for ax, data, cmap, label, title in panels:
+            mesh = ax.pcolormesh(X, Y, data, shading="auto", cmap=cmap)
+            fig.colorbar(mesh, ax=ax, shrink=0.8).set_label(label)
+            ax.set_title(title, fontsize=9)
+        ax = axs[1, 0]
+        cm = ListedColormap(["#cfe3c5", "#d9534f", "#3a7bd5"])
+        ax.pcolormesh(X, Y, status, shading="auto", cmap=cm, vmin=-0.5, vmax=2.5)
+        ax.set_title(f"(c) workspace: green both models, red lost to sag "
+                     f"({s['area_lost']:.2f} m^2),\nblue gained ({s['area_gained']:.2f} m^2); "
+                     f"catenary {s['area_catenary']:.1f} m^2, straight "
+                     f"{s['area_straight']:.1f} m^2", fontsize=9)
+        ax = axs[1, 1]
+        mesh = ax.pcolormesh(X, Y, ratio, shading="auto", cmap="cividis")
+        fig.colorbar(mesh, ax=ax, shrink=0.8).set_label("largest w L0 / T over the cables")
+        if np.any(np.isfinite(ratio)):
+            cs_ = ax.contour(X, Y, ratio, levels=[0.01, 0.02, 0.05, 0.1], colors="w",
+                             linewidths=0.8)
+            ax.clabel(cs_, fontsize=7, fmt="%g")
+        ax.set_title("(d) w L0 / T: sag / chord is about an eighth of it", fontsize=9)
+        for a in axs.ravel():
+            draw_frame(a, rig)
+            a.set_xlabel("x (m)")
+            a.set_ylabel("y (m)")
+        fig.suptitle(f"Rig '{rig.name}' at theta = {np.degrees(cmp.theta):g} deg: the straight "
+                     "cable model against the elastic catenary", fontsize=10)
+        return fig

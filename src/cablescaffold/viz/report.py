@@ -223,7 +223,8 @@ def build_report(tables: dict | None = None, progress=None) -> str:
         f"{_e(__version__)} on {stamp}. Regenerate with "
         "<code>cablescaffold report --out DIR</code>.</p>"
         '<nav><a href="#tables">Tables 2-4</a><a href="#figures">Figures</a>'
-        '<a href="#rig">Rig parameters</a><a href="#workspace">Workspace</a></nav>'
+        '<a href="#rig">Rig parameters</a><a href="#workspace">Workspace</a>'
+        '<a href="#sag">Real size: sag</a></nav>'
     )
     parts.append(
         '<h2 id="tables">The paper\'s Tables 2-4 beside ours</h2>'
@@ -258,10 +259,56 @@ def build_report(tables: dict | None = None, progress=None) -> str:
                        "and the wrench-closure boundary.", "fig-workspace")
     )
     say("rig and workspace")
+    parts.append(_sag_html())
+    say("sag on the facade rig")
     return ("<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\">"
             "<meta name=\"viewport\" content=\"width=device-width, initial-scale=1\">"
             "<title>cablescaffold report</title>"
             f"<style>{_CSS}</style></head><body>\n" + "\n".join(parts) + "\n</body></html>\n")
+
+
+def _sag_html() -> str:
+    """The section on the real-size rig: how wrong the straight cable model is there."""
+    from ..model.rig import load_rig
+    from ..model.workspace import sag_comparison
+    from .plots import figure_sag_comparison
+
+    rig = load_rig("facade")
+    cmp = sag_comparison(rig)
+    s = cmp.summary()
+    wall = rig.frame_width * rig.frame_height
+    mu, d = float(rig.mass_per_length[0]), float(rig.diameter[0])
+    text = (
+        '<h2 id="sag">Real size: the straight cable model against the catenary</h2>'
+        f"<p>The paper's next step is a real-size system. The built-in rig <code>facade</code> "
+        f"is its layout on a {rig.frame_width:g} x {rig.frame_height:g} m wall, with a "
+        f"{rig.mass:g} kg loaded platform on four {d * 1e3:g} mm steel wire ropes of "
+        f"{mu:g} kg/m. A rope of weight w per length, tension T and span L hangs below its "
+        "chord by a sag d of about w L^2 / (8 T), so d / L is about an eighth of "
+        "<b>w L / T</b>, the ratio that says when sag matters. On the paper's prototype it is "
+        "zero: its cords' weight is not even known. Here it reaches "
+        f"{s['max_sag_ratio']:.3f}, and the largest sag is {s['max_sag'] * 100:.1f} cm, on a "
+        "lower rope held at its tension floor.</p>"
+        "<p>Where both models hold the platform, the straight model (massless ropes along "
+        "their chords) commands unstrained lengths off by up to "
+        f"<b>{s['max_length_error'] * 1e3:.1f} mm</b>, mainly the sag's extra arc length "
+        "(8/3) d^2 / L with the stretch of a different tension. That is thousands of encoder "
+        "counts and more than a tool's tolerance on a wall. Its rope tensions are off by up "
+        f"to <b>{s['max_tension_error'] * 100:.1f} %</b>: it leaves out the rope's own weight, "
+        "which the upper ropes carry at the drum. It also promises "
+        f"<b>{s['area_lost']:.2f} m^2</b> of the {s['area_straight']:.1f} m^2 it calls "
+        "feasible that the sagging ropes cannot hold with their factor of 10, and "
+        f"gains {s['area_gained']:.2f} m^2. The sag-aware feasible region covers "
+        f"{s['area_catenary']:.1f} m^2 of the {wall:g} m^2 wall "
+        f"({100 * s['area_catenary'] / wall:.0f} %; platform centres at theta = 0). Sag "
+        "grows with w L / T, so it matters most for long, slack ropes. That means the lower "
+        "ropes at their floor and any rope on a taller wall; the errors scale as (w L / T)^2 "
+        "for lengths and as w L / T for tensions and directions.</p>")
+    return text + _figure_html(
+        png_data_uri(figure_sag_comparison(cmp)),
+        "The straight model against the catenary on rig 'facade' (theta = 0): (a) the "
+        "largest error of the commanded unstrained length, (b) of the rope tension, (c) the "
+        "workspace lost or gained, (d) the sag ratio w L0 / T.", "fig-sag")
 
 
 def write_report(out: str | Path, tables: dict | None = None, progress=None) -> Path:
