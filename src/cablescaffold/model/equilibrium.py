@@ -64,9 +64,11 @@ CABLE_KEYS = ("unstrained_length", "chord_length", "tension_platform", "tension_
               "angle_anchor", "angle_platform")
 
 # Fixed point of the inverse problem: stop when no tension changes by more than this
-# fraction of the largest one (rounding of the distribution itself is near 1e-15); the
-# platform's equilibrium residual is then below 1e-12 of the wrench.
-TENSION_RTOL = 1e-13
+# fraction of the largest one. The equilibrium residual left is that change times the
+# directions' sensitivity to tension (about w L / T^2 per newton), so below 1e-12 of the
+# weight on the facade rig (measured: 2e-10 of it at most over 1e5 poses, benchmarks/
+# bench_sag.py); 1e-13 would cost one more iteration for nothing a user sees.
+TENSION_RTOL = 1e-10
 # Iterations allowed; the contraction factor ~ w L / T is 0.01-0.1 for taut ropes (4-15
 # iterations to 1e-13); a pose still moving after this many is reported as not converged.
 MAX_ITER = 60
@@ -543,7 +545,12 @@ def solve_inverse(rig: Rig, poses, wrench=None, method: str = "min", previous=No
     L0 = np.full((N, n), -1.0)
     phi = np.zeros((N, n))
     converged = np.zeros(N, bool)
-    result = straight
+    status = np.zeros((N, n), np.int64)
+    # the last distribution of every pose (kept from the iteration in which it settled)
+    out = {"tensions": np.full((N, n), np.nan), "feasible": np.zeros(N, bool),
+           "wrench_closure": np.zeros(N, bool), "slack": np.zeros((N, n), bool),
+           "reason": np.zeros(N, np.int64), "interval": np.full((N, 2), np.nan),
+           "null_vector": np.full((N, n), np.nan), "margin": np.full(N, -np.inf)}
     # the poses still iterating: all at first; a converged pose leaves, and so does one that
     # is still infeasible after INFEASIBLE_ITER iterations (its verdict no longer changes;
     # the least-violating distribution of an infeasible pose need not settle)
@@ -554,37 +561,33 @@ def solve_inverse(rig: Rig, poses, wrench=None, method: str = "min", previous=No
         Pi, Ti, L0i, phii = P[idx], T[idx], L0[idx], phi[idx]
         Ws = np.empty((m, 3, n))
         dT = np.empty((m, n))
-        status = np.empty((m, n), np.int64)
-        _sag_columns(Pi, rig.anchors, rig.attachments, codes, EA, w, Ti, L0i, phii, Ws, dT,
-                     status)
+        st = np.empty((m, n), np.int64)
+        _sag_columns(Pi, rig.anchors, rig.attachments, codes, EA, w, Ti, L0i, phii, Ws, dT, st)
         L0[idx] = L0i
         phi[idx] = phii
+        status[idx] = st
         los = np.ascontiguousarray(lo + np.maximum(dT, 0.0))
         his = np.ascontiguousarray(hi + np.minimum(dT, 0.0))
         r = statics._tensions_given(Ws, wr[idx], los, his, method,
                                     None if prev is None else prev[idx], lo, hi)
-        Tn = np.asarray(r.tensions, float)
-        finite = np.all(np.isfinite(Tn), -1)
-        scale = np.maximum(np.max(np.abs(np.where(np.isfinite(Tn), Tn, 0.0)), -1), 1.0)
-        change = np.max(np.abs(np.where(finite[:, None], Tn - Ti, 0.0)), -1)
-        ok = np.all(status != FAILED, -1)
+        for key in out:
+            out[key][idx] = getattr(r, key)
+        G = np.asarray(r.tensions, float)
+        finite = np.all(np.isfinite(G), -1)
+        scale = np.maximum(np.max(np.abs(np.where(np.isfinite(G), G, 0.0)), -1), 1.0)
+        f = np.where(finite[:, None], G - Ti, 0.0)
+        change = np.max(np.abs(f), -1)
+        ok = np.all(st != FAILED, -1)
         conv = finite & ok & (change <= TENSION_RTOL * scale)
         converged[idx] = conv
-        T[idx] = np.where(np.isfinite(Tn), np.maximum(Tn, 1e-9 * np.maximum(hi, 1.0)), Ti)
+        # the next iterate: the distribution's tensions (a converged pose keeps them: they
+        # balance it with the directions of Ti, equal to G's within the tolerance)
+        T[idx] = np.where(finite[:, None], np.maximum(G, 1e-9 * np.maximum(hi, 1.0)), Ti)
         keep = finite & ok & ~conv & (np.asarray(r.feasible) | (it < INFEASIBLE_ITER))
         idx = idx[keep]
         if idx.size == 0:
             break
-    # the final directions and the distribution at the final tensions, over every pose
-    Ws = np.empty((N, 3, n))
-    dT = np.empty((N, n))
-    status = np.empty((N, n), np.int64)
-    _sag_columns(P, rig.anchors, rig.attachments, codes, EA, w, T, L0, phi, Ws, dT, status)
-    los = np.ascontiguousarray(lo + np.maximum(dT, 0.0))
-    his = np.ascontiguousarray(hi + np.minimum(dT, 0.0))
-    result = statics._tensions_given(Ws, wr, los, his, method, prev, lo, hi)
-    Tn = np.asarray(result.tensions, float)
-    T = np.where(np.isfinite(Tn) & converged[:, None], Tn, T)
+    result = statics.TensionResult(method=method, **out)
     failed = np.any(status == FAILED, -1)
     L0 = np.where(status == FAILED, np.nan, L0)
     warm = np.stack([np.cos(phi), np.sin(phi)], -1) * T[..., None]
