@@ -588,8 +588,9 @@ def design_check(
                + ("within every rating" if check.ok else "over a rating"))
     first = w["first_limiting_pose"]
     if first is not None:
-        typer.echo(f"    first limiting pose ({first['x']:.4f} m, {first['y']:.4f} m): "
-                   f"{first['limit']} at {first['ratio']:.3g} x its rating")
+        what = ("the statics: the pose cannot be held in motion" if first["ratio"] is None
+                else f"{first['limit']} at {first['ratio']:.3g} x its rating")
+        typer.echo(f"    first limiting pose ({first['x']:.4f} m, {first['y']:.4f} m): {what}")
     typer.echo("    largest ratio demand/capacity: " + ", ".join(
         f"{k} {v:.3g}" for k, v in w["max_ratio"].items() if v is not None))
     typer.echo("    limiting factor (share of the workspace): " + ", ".join(

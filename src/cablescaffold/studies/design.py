@@ -93,7 +93,8 @@ class Demands:
     Attributes
     ----------
     tensions : ndarray, shape (..., n), N
-        Minimum-tension distribution (NaN where singular).
+        Minimum-tension distribution (NaN where singular); for sagging cables the larger of
+        the tensions at the rope's two ends (what its rating is judged by).
     feasible : ndarray of bool, shape (...)
         Tensions within the rig's bounds hold the pose.
     qd : ndarray, shape (..., n), rad/s
@@ -159,12 +160,20 @@ def demands(rig: Rig, poses, velocities, accelerations, payload: float = 0.0) ->
     a = np.broadcast_to(np.asarray(accelerations, float), p.shape)
     res = distribute(rig_m, p, wrench=platform_wrench(rig_m, a))
     T = np.nan_to_num(res.tensions)
+    rope = res.tensions
+    if res.cables is not None:
+        # sagging cables: the drum winds against the tension at the anchor, and the rope's
+        # rating is judged at its most loaded end; the drums' speeds are the chords' rates
+        # (the unstrained length's own rate differs by the stretch rate, c T' / EA: under
+        # 1 % of it on the built-in rigs)
+        T = np.nan_to_num(res.cables.tension_anchor)
+        rope = np.maximum(res.cables.tension_anchor, res.cables.tension_platform)
     _, rates = lengths_and_rates(rig_m, p, v)
     accs = length_accelerations(rig_m, p, v, a)
     w = winch_params(rig_m)
     tau, qd = required_torque(w, rates, accs, T, FF_SPEED_BAND)
     cur = motor_current(w, tau)
-    return Demands(tensions=res.tensions, feasible=np.asarray(res.feasible), qd=qd,
+    return Demands(tensions=rope, feasible=np.asarray(res.feasible), qd=qd,
                    torque=tau, current=cur, voltage=motor_voltage(w, cur, qd))
 
 
