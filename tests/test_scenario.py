@@ -64,7 +64,7 @@ def test_to_dict_sections_come_from_the_table_and_round_trip():
     assert back.to_dict() == d
 
 
-@pytest.mark.parametrize("name", scenario_names())
+@pytest.mark.parametrize("name", [n for n in scenario_names() if n.startswith("paper")])
 def test_builtin_scenarios_values(name):
     sc = load_scenario(name)
     assert sc.name == name and sc.rig.name == "paper"
@@ -75,6 +75,18 @@ def test_builtin_scenarios_values(name):
     sc.trajectory_spec["v_max"] = 9
     again = load_scenario(name)
     assert "x" not in again.notes and again.trajectory_spec["v_max"] == 0.05
+
+
+@pytest.mark.parametrize("name", ["facade-traverse", "facade-lift"])
+def test_builtin_facade_scenarios(name):
+    """The building-scale scenarios: the facade rig's sagging ropes, jerk-limited at 0.25 m/s,
+    feed-forward on the sag-aware lengths at 250 Hz, starting above the ropes' 700 N floor."""
+    sc = load_scenario(name)
+    assert sc.rig.name == "facade" and sc.rig.sagging
+    assert sc.trajectory_spec["type"] == "scurve" and sc.trajectory_spec["v_max"] == 0.25
+    assert (sc.controller, sc.rate, sc.gain_units) == ("pi+ff", 250.0, "V/m")
+    assert sc.pretension == sc.tension_set == 800.0 > float(sc.rig.t_min[0])
+    assert sc.duration == pytest.approx(sc.trajectory.duration + 2.0)
 
 
 def test_paper_sim_matches_its_file():

@@ -65,6 +65,7 @@ __all__ = [
     "STATUS_NAMES",
     "cable_geometry",
     "straight_tension",
+    "cable_stiffness",
     "catenary_offsets",
     "catenary_solve",
     "catenary_for_tension",
@@ -137,6 +138,12 @@ def straight_tension(li, l0, EA, cA, ldot, l0dot):
         if t < 0.0:
             t = 0.0
     return t
+
+
+def cable_stiffness(EA, L0):
+    """Axial stiffness of an elastic straight cable, ``EA / L0``, N/m (arrays broadcast);
+    the spring of the MuJoCo model and of the straight cable's end stiffness along it."""
+    return EA / L0
 
 
 @njit(cache=True, error_model="numpy", inline="always")

@@ -13,6 +13,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..errors import InputError
+from ..model.cable import cable_stiffness
 from ..model.rig import GRAVITY, Rig
 
 __all__ = ["mjcf"]
@@ -36,9 +38,19 @@ def mjcf(rig: Rig, l0, step: float, motors: bool = False) -> str:
     -------
     str
         Cable ``i`` is tendon ``cord{i}``; joints ``x``, ``y``, ``theta``.
+
+    Raises
+    ------
+    InputError
+        The rig has sagging cables.
     """
+    if rig.sagging:
+        raise InputError(
+            f"rig '{rig.name}': MuJoCo's tendons are straight and massless; its sagging "
+            "cables have no MJCF model here (the catenary is cross-checked against a "
+            "lumped-mass cable in MuJoCo, cable by cable: tests/test_cable_lumped.py)", "rig")
     l0 = np.broadcast_to(np.asarray(l0, float), (rig.n,))
-    k = rig.stiffness / l0
+    k = cable_stiffness(rig.stiffness, l0)
     izz = float(rig.inertia)
     # I_xx, I_yy play no part (no rotation about x or y); MuJoCo requires the triangle
     # inequality I_xx + I_yy >= I_zz, so they cannot be "small": take I_zz for both
