@@ -26,6 +26,8 @@ import playwright.sync_api as sync_api
 import pytest
 import uvicorn  # noqa: F401
 
+from cablescaffold.model.rig import load_rig
+
 CHROMIUM = shutil.which("chromium")
 assert CHROMIUM, "the console tests need Debian's chromium: run tools/install-test-tools.sh"
 
@@ -515,3 +517,63 @@ def test_a_non_loopback_bind_needs_the_token():
         except subprocess.TimeoutExpired:
             proc.kill()
             proc.wait(timeout=5)
+
+
+def test_a_sagging_rig_is_drawn_as_catenaries(browser):
+    """On the facade rig the console sends each rope's catenary (points from anchor to
+    attachment, below the chord by the rope's sag) and the page draws them. The Arduino
+    firmware counts cords in single precision, so the rig here has a coarser encoder than
+    the preset's servo (1024 counts per motor turn: 23.7 m of rope in 2.6e6 counts)."""
+    from importlib import resources
+
+    from cablescaffold.model.rig import rig_to_toml
+
+    log = Path(tempfile.mkdtemp(prefix="cs-console-facade-"))
+    rig_file = log / "facade-coarse.toml"
+    rig_file.write_text(rig_to_toml(load_rig("facade").with_(counts_per_rev=1024,
+                                                             decoding=1)))
+    text = resources.files("cablescaffold.sim").joinpath("scenarios",
+                                                         "facade-lift.toml").read_text()
+    scenario = log / "lift.toml"
+    scenario.write_text(text.replace('rig = "facade"', f'rig = "{rig_file}"'))
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "cablescaffold.cli", "console", "--virtual", "--scenario",
+         str(scenario), "--pose", "6", "6", "0", "--http", "127.0.0.1:0", "--log",
+         str(log / "rig")],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        line = proc.stdout.readline()
+        assert line.startswith("operator console on http://127.0.0.1:"), line
+        url = line.split()[-1]
+        page = Page(browser, url)
+        try:
+            _set(page, "#home-x", "6")
+            _set(page, "#home-y", "6")
+            _set(page, "#home-th", "0")
+            assert page.click("Home").startswith("homed at"), page.message()
+            page.wait(lambda: Console(proc, url, log).status().get("shape") is not None,
+                      "no catenaries in the live state")
+            st = Console(proc, url, log).status()
+            shapes = np.array(st["shape"])  # (n, points, 2)
+            rig = load_rig("facade")
+            assert shapes.shape == (4, 12, 2)
+            np.testing.assert_allclose(shapes[:, 0], rig.anchors, atol=1e-3)
+            # each rope hangs below its chord: the largest distance is its sag, centimetres
+            for c in shapes:
+                d = c[-1] - c[0]
+                dist = ((c - c[0]) @ np.array([d[1], -d[0]])) / np.hypot(*d)
+                assert 0.003 < np.max(np.abs(dist)) < 0.2
+            assert not page.errors, page.errors
+            # a jog would be the firmware's straight-cable MOVE: refused, with the reason
+            assert page.click("Arm") == "armed", page.message()
+            msg = page.click("Jog x+")
+            assert "refused" in msg or "sagging" in msg, msg
+        finally:
+            page.close()
+    finally:
+        proc.send_signal(signal.SIGINT)
+        try:
+            proc.wait(timeout=20)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+        shutil.rmtree(log, ignore_errors=True)

@@ -78,10 +78,38 @@ def _require():
             f"cffi). Original error: {_IMPORT_ERROR}")
 
 
+# The firmware counts a cord's lengths in single precision: its whole range in counts must
+# stay exact there, below 2^23 (the CONFIG_COMMIT check of firmware/core/cs_core.c).
+FLOAT_EXACT_COUNTS = 8388608.0
+
+
+def length_range(rig) -> tuple[float, float]:
+    """The cord lengths the firmware is configured to allow, m: 0.01 m to the longer of
+    1.5 m (the paper rig's) and 1.1 frame diagonals plus the platform's diagonal (any cord
+    of a pose in the frame)."""
+    reach = (1.1 * float(np.hypot(rig.frame_width, rig.frame_height))
+             + float(np.hypot(rig.platform_width, rig.platform_height)))
+    return 0.01, max(1.5, reach)
+
+
+def count_span_problem(rig) -> str | None:
+    """Why the firmware cannot count this rig's cords (their range of lengths in encoder
+    counts is not exact in single precision), or None."""
+    lo, hi = length_range(rig)
+    span = (hi - lo) * float(np.max(rig.counts_per_meter))
+    if span < FLOAT_EXACT_COUNTS:
+        return None
+    return (f"the firmware counts cord lengths in single precision: {hi - lo:.3g} m of cord "
+            f"at {float(np.max(rig.counts_per_meter)):.4g} counts/m is {span:.3g} counts, "
+            f"above the 2^23 = {FLOAT_EXACT_COUNTS:.0f} it counts exactly (the encoders of "
+            f"rig '{rig.name}' are too fine for it: count fewer edges, or drive its winches "
+            "with industrial drives)")
+
+
 def config_from_params(rig, params, *, heartbeat_ms: int = 300, decimation: int = 0,
                        stop_decel: float = 0.05, jump_limit: int = 2000,
                        v_limit: float = 0.5, a_limit: float = 1.0, omega_limit: float = 2.0,
-                       alpha_limit: float = 10.0, l_range: tuple[float, float] = (0.01, 1.5),
+                       alpha_limit: float = 10.0, l_range: tuple[float, float] | None = None,
                        ferr_limit: float = 5000.0, r_sense: float = P.R_SENSE,
                        adc_vref: float = P.ADC_VREF) -> dict:
     """The firmware configuration of a rig and its controller constants.
@@ -93,8 +121,9 @@ def config_from_params(rig, params, *, heartbeat_ms: int = 300, decimation: int 
         The cord controller's pack (``CordController(...).params``), SI gains.
     heartbeat_ms, decimation, stop_decel, jump_limit, v_limit, a_limit, omega_limit,
     alpha_limit : see the CONFIG_RIG fields (protocol.MESSAGES)
-    l_range : (float, float), m
-        Allowed cord lengths.
+    l_range : (float, float), m, optional
+        Allowed cord lengths (default: 0.01 m to the longer of 1.5 m, the paper rig's, and
+        1.1 frame diagonals plus the platform's: any cord of a pose in the frame).
     ferr_limit : float, counts
     r_sense, adc_vref : float
         Current sense: ohm, V. The current limit is the rig's driver limit.
@@ -115,6 +144,8 @@ def config_from_params(rig, params, *, heartbeat_ms: int = 300, decimation: int 
         raise ValueError(f"the firmware drives {P.CABLES} cables, the rig has {n}")
     if np.any(np.asarray(params.kdi) != 0):
         raise ValueError("the firmware's current loop has no active damping (kdi must be 0)")
+    if l_range is None:
+        l_range = length_range(rig)
     rate = 1.0 / float(params.dt)
     cfg_rig = dict(rate_hz=rate, heartbeat_ms=heartbeat_ms, decimation=decimation,
                    stop_decel=stop_decel, jump_limit=jump_limit, cables=n, v_limit=v_limit,

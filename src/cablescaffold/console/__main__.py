@@ -40,7 +40,8 @@ def _parser() -> argparse.ArgumentParser:
                    "temporary folder)")
     p.add_argument("--scenario", default="paper-test1",
                    help="scenario whose gains and rate configure the firmware at Home")
-    p.add_argument("--rig", default="paper", help="--virtual: the rig the virtual rig runs")
+    p.add_argument("--rig", default=None,
+                   help="--virtual: the rig the virtual rig runs (default: the scenario's)")
     p.add_argument("--heartbeat-ms", type=int, default=300)
     p.add_argument("--v-max", type=float, default=0.05, help="jog speed, m/s")
     p.add_argument("--a-max", type=float, default=0.1, help="jog acceleration, m/s^2")
@@ -84,7 +85,13 @@ def main(argv=None) -> int:
         if a.runs is not None:
             V.check_writable(a.runs, "--runs", error=ConsoleRefused)
         if a.virtual:
-            virtual = VirtualProcess(pose=pose, rig=a.rig, log_dir=a.log)
+            rig = a.rig
+            if rig is None:  # the rig the console drives: its scenario's
+                from ..sim.scenario import load_scenario
+
+                sr = load_scenario(a.scenario).rig
+                rig = sr.source or sr.name
+            virtual = VirtualProcess(pose=pose, rig=rig, log_dir=a.log)
             url = virtual.port
         else:
             url = V.string("--port", a.port, error=ConsoleRefused, nonempty=True, max_len=500)

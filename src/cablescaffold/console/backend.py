@@ -214,7 +214,10 @@ class RigConsole:
 
         self.port = port
         self.virtual = virtual
-        self.scenario = load_scenario(scenario).with_(controller="firmware")
+        base = load_scenario(scenario)
+        # a sagging rig's set points are the host's (the firmware's own MOVE has no sag)
+        self.scenario = base.with_(controller="firmware",
+                                   reference="stream" if base.rig.sagging else base.reference)
         self.rig = self.scenario.rig
         if self.rig.n != P.CABLES:
             raise ConsoleRefused(f"--scenario: the firmware drives {P.CABLES} cables, rig "
@@ -549,6 +552,11 @@ class RigConsole:
             if not self.status_cache.get("pose_known", True):
                 self._refuse("jog: the firmware no longer knows its pose (after a streamed "
                              "motion): Disarm and Home again", "state")
+            if self.rig.sagging:
+                self._refuse(f"jog: rig '{self.rig.name}' has sagging cables, and a jog is "
+                             "the firmware's own MOVE, which computes straight-cable lengths: "
+                             "run a scenario instead (its plan is streamed with the catenary's "
+                             "lengths)", "state")
             start = self.reference_pose()
             if start is None:
                 self._refuse("jog: home the rig from this console first", "state")
@@ -639,6 +647,11 @@ class RigConsole:
         here = self.reference_pose()
         to_start = None
         if np.max(np.abs(here[:2] - start[:2])) > 5e-4 or abs(here[2] - start[2]) > 1e-3:
+            if self.rig.sagging:
+                self._refuse(f"run: rig '{self.rig.name}' has sagging cables: the move to the "
+                             f"scenario's start would be the firmware's straight-cable MOVE; "
+                             f"home the platform at its start ({start[0]:.4f} m, "
+                             f"{start[1]:.4f} m, {start[2]:.4f} rad) first", "state")
             if not self.status_cache.get("pose_known", True):
                 self._refuse("run: the firmware no longer knows its pose: Home again", "state")
             tr, _, v2 = self._motion(here, start)

@@ -451,6 +451,11 @@ def _check_firmware(sc: Scenario) -> None:
     if sc.rig.n != CABLES:
         raise ScenarioError(f"controller.type: the firmware drives {CABLES} cables, the rig "
                             f"has {sc.rig.n}", "controller.type")
+    from ..firmware_host import count_span_problem
+
+    why = count_span_problem(sc.rig)
+    if why is not None:
+        raise ScenarioError(f"controller.type: {why}", "controller.type")
     kind = sc.trajectory_spec.get("type") if isinstance(sc.trajectory_spec, dict) else None
     if sc.reference == "onboard" and sc.rig.sagging:
         raise ScenarioError(
