@@ -14,6 +14,7 @@ import pytest
 
 from cablescaffold.errors import InputError, RigError
 from cablescaffold.model.rig import (
+    SCHEMA,
     Rig,
     load_rig,
     preset_names,
@@ -487,3 +488,84 @@ def test_unreadable_file(tmp_path):
     path.write_bytes(b"\xff\xfe\x00name")
     with pytest.raises(RigError, match="cannot be read"):
         load_rig(path)
+
+
+# --------------------------------------------------------------------------------------------
+# the cable's fields, and the building-scale presets
+# --------------------------------------------------------------------------------------------
+
+
+def test_cable_fields_default_to_the_straight_massless_cable():
+    rig = load_rig("paper")
+    assert rig.cable_model == ("straight",) * 4 and not rig.sagging
+    np.testing.assert_array_equal(rig.mass_per_length, 0.0)
+    np.testing.assert_array_equal(rig.cable_weight, 0.0)
+    # no safety factor: the statics bound tensions by t_max alone
+    np.testing.assert_array_equal(rig.tension_limit, rig.t_max)
+    assert np.all(np.isinf(rig.working_load))
+    # left out of the file, so not written back
+    text = rig_to_toml(rig)
+    assert "\nmodel =" not in text and "\nmass_per_length =" not in text
+
+
+@pytest.mark.parametrize("name", ["facade", "facade-8"])
+def test_facade_presets(name):
+    rig = load_rig(name)
+    assert rig.sagging and rig.n == (4 if name == "facade" else 8)
+    # every value of the preset carries its source or reasoning
+    for sec, fields in SCHEMA.items():
+        for key, f in fields.items():
+            if f"{sec}.{key}" not in rig.defaulted and not (key == "t_max"
+                                                             and not rig.t_max_given):
+                assert rig.notes.get(f"{sec}.{key}"), f"{name}: {sec}.{key} has no note"
+    # the rope's design factor of 10 bounds the tension below the winch's limit
+    np.testing.assert_allclose(rig.working_load, rig.breaking_load / 10.0)
+    np.testing.assert_allclose(rig.tension_limit, rig.working_load)
+    assert np.all(rig.t_max > rig.working_load)
+    # the rope weighs what its file says, per metre
+    np.testing.assert_allclose(rig.cable_weight, rig.mass_per_length * 9.81)
+    text = rig_to_toml(rig)
+    from cablescaffold.model.rig import _comments
+
+    again = rig_from_dict(tomllib.loads(text), notes=_comments(text))
+    for f in ("anchors", "attachments", "stiffness", "mass_per_length", "cable_model",
+              "breaking_load", "safety_factor", "diameter", "t_min", "wind_area"):
+        a, b = getattr(rig, f), getattr(again, f)
+        assert (a == b) if isinstance(a, tuple | float) else np.array_equal(a, b), f
+    assert again.notes == rig.notes
+
+
+def test_ea_is_another_name_of_stiffness():
+    d = preset_dict()
+    d["cables"]["EA"] = d["cables"].pop("stiffness")
+    rig = rig_from_dict(d)
+    np.testing.assert_array_equal(rig.stiffness, load_rig("paper").stiffness)
+    d["cables"]["stiffness"] = 1000.0
+    with pytest.raises(RigError, match="cables.EA: give the axial stiffness once"):
+        rig_from_dict(d)
+
+
+@pytest.mark.parametrize("key, value, match", [
+    ("model", "rope", "cables.model"),
+    ("model", ["straight", "catenary"], "cables.model has 2 values"),
+    ("mass_per_length", -0.1, "cables.mass_per_length"),
+    ("safety_factor", 0.5, "cables.safety_factor"),
+    ("diameter", "thick", "cables.diameter"),
+])
+def test_bad_cable_fields(key, value, match):
+    d = preset_dict()
+    d["cables"][key] = value
+    with pytest.raises(RigError, match=match):
+        rig_from_dict(d)
+
+
+def test_catenary_per_cable_and_the_safety_factor():
+    d = preset_dict()
+    d["cables"]["model"] = ["catenary", "catenary", "straight", "straight"]
+    d["cables"]["mass_per_length"] = 0.01
+    d["cables"]["safety_factor"] = 5.0
+    rig = rig_from_dict(d)
+    assert rig.sagging and rig.cable_codes.tolist() == [1, 1, 0, 0]
+    np.testing.assert_allclose(rig.cable_weight, [0.0981, 0.0981, 0.0, 0.0])
+    # breaking load 200 N over 5: 40 N, below the 80 N of the motors
+    np.testing.assert_allclose(rig.tension_limit, 40.0)
