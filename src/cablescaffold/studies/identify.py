@@ -280,9 +280,16 @@ def identify(log: dict, rig: Rig, motor: bool = False, block_time: float = BLOCK
     Raises
     ------
     StudyError
-        Too few moving blocks to fit a winch (names it).
+        Too few moving blocks to fit a winch (names it); a rig with sagging cables (not
+        implemented for catenaries).
     """
     block_time = V.number("block_time", block_time, "s", error=StudyError, positive=True)
+    if rig.sagging:
+        # the fit's tension family is the null space of the chords' structure matrix, and
+        # the drums' tensions are the platform's: both wrong for sagging ropes
+        raise StudyError(f"rig '{rig.name}': identification is written for straight cables "
+                         "(its tensions are the chords' null-space family); the rig has "
+                         "sagging cables", "rig")
     t, counts, cur, volt = log["t"], log["counts"], log["current"], log["voltage"]
     n = rig.n
     edges = _blocks(t, block_time)
