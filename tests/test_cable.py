@@ -400,3 +400,25 @@ def test_encoder_poses_follow_the_unstrained_lengths():
     enc = cable_lengths(FACADE, home) + (eq.cables.unstrained_length - L0_home)
     got = E.encoder_poses(FACADE, enc, home, target + [0.01, -0.01, 0.0], pretension=800.0)
     np.testing.assert_allclose(got, target, atol=1e-9)
+
+
+@pytest.mark.parametrize("kind", ["random", "path"])
+def test_four_cable_path_driver_agrees_with_the_batch_driver(kind):
+    """The compiled pose-by-pose driver of four cables (warm from the previous pose) and the
+    batch driver of any cable count reach the same fixed point: the same verdicts, tensions
+    within the fixed point's tolerance (1e-10 of 10 kN) and lengths to 1e-10 m."""
+    rng = np.random.default_rng(11)
+    if kind == "random":
+        poses = np.column_stack([rng.uniform(1.5, 10.5, 3000), rng.uniform(0.6, 13.0, 3000),
+                                 rng.uniform(-0.05, 0.05, 3000)])
+    else:
+        s = np.linspace(0.0, 1.0, 3000)
+        poses = np.column_stack([2.5 + 6.0 * s, 1.5 + 9.0 * s, 0.02 * np.sin(7 * s)])
+    a = E.solve_inverse(FACADE, poses)
+    b = E.solve_inverse(FACADE, poses, batch_only=True)
+    np.testing.assert_array_equal(a.statics.feasible, b.statics.feasible)
+    f = a.statics.feasible
+    np.testing.assert_allclose(a.statics.tensions[f], b.statics.tensions[f], rtol=0,
+                               atol=2e-6)
+    np.testing.assert_allclose(a.cables.unstrained_length[f], b.cables.unstrained_length[f],
+                               rtol=0, atol=1e-10)

@@ -43,6 +43,7 @@ from .cable import (
     end_state,
     shape_points,
 )
+from .kernels import tensions4_pose
 from .rig import Rig
 
 __all__ = [
@@ -172,6 +173,48 @@ class Equilibrium:
 # --------------------------------------------------------------------------------------------
 
 
+@njit(cache=True, error_model="numpy", inline="always")
+def _sag_column(x, y, c, s, ax, ay, cx, cy, code, EA, w, t, L0w, phiw):
+    """One cable's column of the structure matrix for a platform-end tension ``t`` (N) at
+    the pose (x, y) with ``c, s = cos, sin(theta)``: the force on the platform per newton
+    (fx, fy) and its moment arm's product, ``T_platform - T_anchor`` (N), the unstrained
+    length and the end force's angle (the next warm start, from ``L0w, phiw``; ``L0w <= 0``
+    cold), and the status."""
+    ox = c * cx - s * cy
+    oy = s * cx + c * cy
+    dx = x + ox - ax
+    dy = y + oy - ay
+    ch = math.sqrt(dx * dx + dy * dy)
+    st = OK
+    fx = -dx / ch
+    fy = -dy / ch
+    d = 0.0
+    l0 = L0w
+    phi = phiw
+    if code == CATENARY and w > 0.0:
+        if not (t > 0.0 and math.isfinite(t)):
+            st = FAILED
+        else:
+            sx = 1.0 if dx >= 0.0 else -1.0
+            l0n, Fx, Fz, _, _, st, _ = catenary_for_tension(abs(dx), dy, t, EA, w, phiw, L0w)
+            if st != OK and L0w > 0.0:
+                # a warm start from too far away (another pose's catenary): once more cold
+                l0n, Fx, Fz, _, _, st, _ = catenary_for_tension(abs(dx), dy, t, EA, w, 0.0,
+                                                                -1.0)
+            if st == OK:
+                l0 = l0n
+                phi = math.atan2(Fz, Fx)
+                fx = -sx * Fx / t
+                fy = -Fz / t
+                FzA = Fz - w * l0
+                d = t - math.sqrt(Fx * Fx + FzA * FzA)
+            else:
+                l0 = -1.0  # cold next time
+    elif math.isfinite(t):
+        l0 = ch / (1.0 + max(t, 0.0) / EA)
+    return fx, fy, ox * fy - oy * fx, d, l0, phi, st
+
+
 @njit(cache=True, error_model="numpy")
 def _sag_columns(P, anchors, attachments, codes, EA, w, T, L0, phi, Ws, dT, status):
     """Directions of the cable forces on the platform for platform-end tensions ``T``.
@@ -186,41 +229,113 @@ def _sag_columns(P, anchors, attachments, codes, EA, w, T, L0, phi, Ws, dT, stat
         c = math.cos(P[k, 2])
         s = math.sin(P[k, 2])
         for i in range(n):
-            ox = c * attachments[i, 0] - s * attachments[i, 1]
-            oy = s * attachments[i, 0] + c * attachments[i, 1]
-            bx = P[k, 0] + ox
-            by = P[k, 1] + oy
-            dx = bx - anchors[i, 0]
-            dy = by - anchors[i, 1]
-            ch = math.sqrt(dx * dx + dy * dy)
-            t = T[k, i]
-            st = OK
-            fx = -dx / ch
-            fy = -dy / ch
-            d = 0.0
-            if codes[i] == CATENARY and w[i] > 0.0:
-                if not (t > 0.0 and math.isfinite(t)):
-                    st = FAILED
-                else:
-                    sx = 1.0 if dx >= 0.0 else -1.0
-                    l0, Fx, Fz, _, _, st, _ = catenary_for_tension(abs(dx), dy, t, EA[i], w[i],
-                                                                phi[k, i], L0[k, i])
-                    if st == OK:
-                        L0[k, i] = l0
-                        phi[k, i] = math.atan2(Fz, Fx)
-                        fx = -sx * Fx / t
-                        fy = -Fz / t
-                        FzA = Fz - w[i] * l0
-                        d = t - math.sqrt(Fx * Fx + FzA * FzA)
-                    else:
-                        L0[k, i] = -1.0  # cold next time
-            elif math.isfinite(t):
-                L0[k, i] = ch / (1.0 + max(t, 0.0) / EA[i])
+            fx, fy, mz, d, l0, ph, st = _sag_column(
+                P[k, 0], P[k, 1], c, s, anchors[i, 0], anchors[i, 1], attachments[i, 0],
+                attachments[i, 1], codes[i], EA[i], w[i], T[k, i], L0[k, i], phi[k, i])
             Ws[k, 0, i] = fx
             Ws[k, 1, i] = fy
-            Ws[k, 2, i] = ox * fy - oy * fx
+            Ws[k, 2, i] = mz
             dT[k, i] = d
+            L0[k, i] = l0
+            phi[k, i] = ph
             status[k, i] = st
+
+
+@njit(cache=True, error_model="numpy")
+def _inverse4_path(P, wr, anchors, attachments, codes, EA, w, lo, hi, method, prevs, Ts,
+                   rtol, max_iter, infeasible_iter, T, L0, phi, status, feasible, closure,
+                   reason, interval, H, margin, los_out, converged, iters):
+    """The fixed point of :func:`solve_inverse` for four cables, pose by pose in one
+    compiled pass, each pose started from its straight solution ``Ts[k]`` plus the previous
+    pose's sag correction and from the previous pose's catenaries (along a path, two or
+    three iterations instead of five or six). The same columns (:func:`_sag_column`), the
+    same distribution (:func:`~cablescaffold.model.kernels.tensions4_pose`) and the same
+    stopping rules as the batch driver; outputs (N, ...) as it keeps them."""
+    N = P.shape[0]
+    W = np.empty((3, 4))
+    t = np.empty(4)
+    h = np.empty(4)
+    cur = np.empty(4)
+    corr = np.zeros(4)
+    lw = np.full(4, -1.0)
+    pw = np.zeros(4)
+    los = np.empty(4)
+    his = np.empty(4)
+    wk = np.empty(3)
+    pk = np.zeros(4)
+    floor = np.empty(4)
+    for i in range(4):
+        floor[i] = 1e-9 * max(hi[i], 1.0)
+    for k in range(N):
+        c = math.cos(P[k, 2])
+        s = math.sin(P[k, 2])
+        for j in range(3):
+            wk[j] = wr[k, j]
+        if method == 2:
+            for i in range(4):
+                pk[i] = prevs[k, i]
+        for i in range(4):
+            v = Ts[k, i]
+            cur[i] = max(v + corr[i], max(lo[i], floor[i])) if math.isfinite(v) else (
+                0.5 * (lo[i] + min(hi[i], 2.0 * lo[i] + 1e3)))
+        done = False
+        bad = False
+        it = 0
+        for it in range(1, max_iter + 1):
+            bad = False
+            for i in range(4):
+                fx, fy, mz, d, l0, ph, st = _sag_column(
+                    P[k, 0], P[k, 1], c, s, anchors[i, 0], anchors[i, 1], attachments[i, 0],
+                    attachments[i, 1], codes[i], EA[i], w[i], cur[i], lw[i], pw[i])
+                W[0, i] = fx
+                W[1, i] = fy
+                W[2, i] = mz
+                los[i] = lo[i] + max(d, 0.0)
+                his[i] = hi[i] + min(d, 0.0)
+                lw[i] = l0
+                pw[i] = ph
+                L0[k, i] = l0
+                phi[k, i] = ph
+                status[k, i] = st
+                if st == FAILED:
+                    bad = True
+            f, cl, r_, a, b, m = tensions4_pose(W, wk, los, his, method, pk, t, h)
+            feasible[k] = f
+            closure[k] = cl
+            reason[k] = r_
+            margin[k] = m
+            interval[k, 0] = a
+            interval[k, 1] = b
+            finite = True
+            change = 0.0
+            scale = 1.0
+            for i in range(4):
+                H[k, i] = h[i]
+                T[k, i] = t[i]
+                los_out[k, i] = los[i]
+                if not math.isfinite(t[i]):
+                    finite = False
+                else:
+                    change = max(change, abs(t[i] - cur[i]))
+                    scale = max(scale, abs(t[i]))
+            if not finite or bad:
+                break
+            if change <= rtol * scale:
+                done = True
+                break
+            for i in range(4):
+                cur[i] = max(t[i], floor[i])
+            if not f and it >= infeasible_iter:
+                break
+        converged[k] = done
+        iters[k] = it
+        for i in range(4):
+            if done and math.isfinite(Ts[k, i]):
+                corr[i] = T[k, i] - Ts[k, i]
+            else:
+                corr[i] = 0.0
+            if not done:
+                lw[i] = -1.0  # the next pose starts its catenaries cold
 
 
 @njit(cache=True, error_model="numpy")
@@ -494,7 +609,8 @@ def _residual(rig: Rig, cs_force: np.ndarray, P: np.ndarray, wr: np.ndarray) -> 
 
 
 def solve_inverse(rig: Rig, poses, wrench=None, method: str = "min", previous=None,
-                  t_min=None, t_max=None) -> Equilibrium:
+                  t_min=None, t_max=None, batch_only: bool = False,
+                  with_states: bool = True) -> Equilibrium:
     """Tensions and unstrained lengths that hold the platform at ``poses`` (inverse
     kinematics with the rig's cable model).
 
@@ -510,6 +626,13 @@ def solve_inverse(rig: Rig, poses, wrench=None, method: str = "min", previous=No
         Previous tensions, for ``"closest"``.
     t_min, t_max : array_like, shape (n,), N, optional
         Bounds overriding the rig's; they hold at both ends of every cable.
+    batch_only : bool
+        Four cables are solved pose by pose by one compiled driver, each pose started from
+        the previous one's sag correction (fast along paths); True uses the batch driver
+        of any cable count instead (the tests compare the two).
+    with_states : bool
+        Compute every cable's state and the residual (False: ``cables`` and ``residual``
+        are None, for a feasibility check that needs the verdicts alone).
 
     Returns
     -------
@@ -537,6 +660,54 @@ def solve_inverse(rig: Rig, poses, wrench=None, method: str = "min", previous=No
                            converged=np.ones(batch, bool), residual=res.reshape(batch))
     lo, hi = statics._bounds(rig, t_min, t_max)
     codes, EA, w = _cable_arrays(rig)
+    if n == 4 and not batch_only:
+        T, L0, phi, status, converged, result, it = _path4(rig, P, wr, straight, method,
+                                                          prev, lo, hi, codes, EA, w)
+    else:
+        T, L0, phi, status, converged, result, it = _batch(rig, P, wr, straight, method,
+                                                           prev, lo, hi, codes, EA, w)
+    return _finish(rig, P, wr, batch, T, L0, phi, status, converged, result, it, lo, hi,
+                   with_states)
+
+
+def _path4(rig, P, wr, straight, method, prev, lo, hi, codes, EA, w):
+    """The fixed point for four cables by the compiled pose-by-pose driver."""
+    from . import statics
+
+    N = P.shape[0]
+    T = np.empty((N, 4))
+    L0 = np.empty((N, 4))
+    phi = np.empty((N, 4))
+    status = np.empty((N, 4), np.int64)
+    feasible = np.empty(N, bool)
+    closure = np.empty(N, bool)
+    reason = np.empty(N, np.int64)
+    interval = np.empty((N, 2))
+    H = np.empty((N, 4))
+    margin = np.empty(N)
+    los = np.empty((N, 4))
+    converged = np.empty(N, bool)
+    iters = np.empty(N, np.int64)
+    from .kernels import METHOD_CODES
+
+    Pr = np.zeros((1, 4)) if prev is None else np.ascontiguousarray(prev, float)
+    _inverse4_path(P, wr, rig.anchors, rig.attachments, codes, EA, w, lo, hi,
+                   METHOD_CODES[method], Pr, np.ascontiguousarray(straight.tensions, float),
+                   TENSION_RTOL, MAX_ITER, INFEASIBLE_ITER, T, L0, phi, status, feasible,
+                   closure, reason, interval, H, margin, los, converged, iters)
+    result = statics.TensionResult(
+        tensions=T.copy(), feasible=feasible, wrench_closure=closure,
+        slack=feasible[:, None] & statics.at_lower_bound(T, los, hi), reason=reason,
+        interval=interval, null_vector=H, margin=margin, method=method)
+    return T, L0, phi, status, converged, result, int(iters.max()) if N else 0
+
+
+def _batch(rig, P, wr, straight, method, prev, lo, hi, codes, EA, w):
+    """The fixed point over the whole batch at once, one compiled pass per iteration (any
+    number of cables: the distribution of n > 4 is the batch kernel of tension_lp)."""
+    from . import statics
+
+    N, n = P.shape[0], rig.n
     T = np.array(straight.tensions, float)
     # a singular or hopeless start: begin from the bounds' middle
     bad = ~np.isfinite(T)
@@ -588,13 +759,23 @@ def solve_inverse(rig: Rig, poses, wrench=None, method: str = "min", previous=No
         if idx.size == 0:
             break
     result = statics.TensionResult(method=method, **out)
+    return T, L0, phi, status, converged, result, it
+
+
+def _finish(rig, P, wr, batch, T, L0, phi, status, converged, result, it, lo, hi,
+            with_states=True):
+    """The cables' states at the fixed point, its residual and its verdicts."""
+    from . import statics
+
     failed = np.any(status == FAILED, -1)
     L0 = np.where(status == FAILED, np.nan, L0)
-    warm = np.stack([np.cos(phi), np.sin(phi)], -1) * T[..., None]
-    warm[..., 0] = np.where(warm[..., 0] > 0, warm[..., 0], -1.0)
-    cs = _states(rig, P, np.nan_to_num(L0, nan=1.0), warm)
-    cs = CableStates(**{**cs.__dict__, "unstrained_length": L0})
-    res = _residual(rig, cs.force_platform, P, wr)
+    cs = res = None
+    if with_states:
+        warm = np.stack([np.cos(phi), np.sin(phi)], -1) * T[..., None]
+        warm[..., 0] = np.where(warm[..., 0] > 0, warm[..., 0], -1.0)
+        cs = _states(rig, P, np.nan_to_num(L0, nan=1.0), warm)
+        cs = CableStates(**{**cs.__dict__, "unstrained_length": L0})
+        res = _residual(rig, cs.force_platform, P, wr).reshape(batch)
     result = statics._with_cable_failures(result, failed, REASON_CABLE, T, lo, hi)
     # a pose whose tensions did not settle is not held (the fixed point oscillates only at
     # the edge of the workspace, between a distribution and none)
@@ -602,8 +783,8 @@ def solve_inverse(rig: Rig, poses, wrench=None, method: str = "min", previous=No
     if np.any(unsettled):
         result = statics._with_cable_failures(result, unsettled, REASON_UNSETTLED, T, lo, hi)
     return Equilibrium(poses=P.reshape(*batch, 3), statics=_reshape_result(result, batch),
-                       cables=_reshape_states(cs, batch), iterations=it,
-                       converged=converged.reshape(batch), residual=res.reshape(batch))
+                       cables=None if cs is None else _reshape_states(cs, batch),
+                       iterations=it, converged=converged.reshape(batch), residual=res)
 
 
 def _reshape_result(r, batch):

@@ -388,8 +388,11 @@ def feasibility(rig: Rig, pose, wrench) -> tuple[np.ndarray, ...]:
     programs of :mod:`~cablescaffold.model.tension_lp` for more): feasible, wrench_closure,
     reason, margin, as the fields of :func:`tensions`, without the tensions."""
     if rig.sagging:
-        res = tensions(rig, pose, wrench=np.broadcast_to(np.asarray(wrench, float),
-                                                         np.shape(pose)))
+        from .equilibrium import solve_inverse
+
+        res = solve_inverse(rig, pose, wrench=np.broadcast_to(np.asarray(wrench, float),
+                                                              np.shape(pose)),
+                            with_states=False).statics
         return res.feasible, res.wrench_closure, res.reason, res.margin
     if rig.n == 4:
         return feasibility4(rig, pose, wrench)

@@ -451,11 +451,6 @@ def _check_firmware(sc: Scenario) -> None:
     if sc.rig.n != CABLES:
         raise ScenarioError(f"controller.type: the firmware drives {CABLES} cables, the rig "
                             f"has {sc.rig.n}", "controller.type")
-    from ..firmware_host import count_span_problem
-
-    why = count_span_problem(sc.rig)
-    if why is not None:
-        raise ScenarioError(f"controller.type: {why}", "controller.type")
     kind = sc.trajectory_spec.get("type") if isinstance(sc.trajectory_spec, dict) else None
     if sc.reference == "onboard" and sc.rig.sagging:
         raise ScenarioError(
@@ -463,6 +458,11 @@ def _check_firmware(sc: Scenario) -> None:
             f"(its on-board inverse kinematics has no sag); rig '{sc.rig.name}' has sagging "
             "cables, whose unstrained lengths the host plans with the catenary: use reference "
             "= \"stream\"", "controller.reference")
+    from ..firmware_host import count_span_problem
+
+    why = count_span_problem(sc.rig)
+    if why is not None:
+        raise ScenarioError(f"controller.type: {why}", "controller.type")
     if sc.reference == "onboard" and sc.plan != "pi":
         raise ScenarioError(f"controller.plan: the firmware's own MOVE has no feed-forward; "
                             f"plan = \"{sc.plan}\" needs reference = \"stream\"",
