@@ -514,7 +514,7 @@ def test_facade_presets(name):
     assert rig.sagging and rig.n == (4 if name == "facade" else 8)
     # every value of the preset carries its source or reasoning
     for sec, fields in SCHEMA.items():
-        for key, f in fields.items():
+        for key in fields:
             if f"{sec}.{key}" not in rig.defaulted and not (key == "t_max"
                                                              and not rig.t_max_given):
                 assert rig.notes.get(f"{sec}.{key}"), f"{name}: {sec}.{key} has no note"
