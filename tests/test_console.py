@@ -511,12 +511,17 @@ def test_a_non_loopback_bind_needs_the_token():
         with urllib.request.urlopen(url, timeout=5) as r:
             assert b"Emergency stop" in r.read()
     finally:
-        proc.send_signal(signal.SIGINT)
-        try:
-            proc.wait(timeout=20)
-        except subprocess.TimeoutExpired:
-            proc.kill()
-            proc.wait(timeout=5)
+        _stop(proc)
+
+
+def _stop(proc) -> None:
+    """Stop a console process as Ctrl-C would, killing it if it does not end."""
+    proc.send_signal(signal.SIGINT)
+    try:
+        proc.wait(timeout=20)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        proc.wait(timeout=5)
 
 
 def test_a_sagging_rig_is_drawn_as_catenaries(browser):
@@ -571,9 +576,5 @@ def test_a_sagging_rig_is_drawn_as_catenaries(browser):
         finally:
             page.close()
     finally:
-        proc.send_signal(signal.SIGINT)
-        try:
-            proc.wait(timeout=20)
-        except subprocess.TimeoutExpired:
-            proc.kill()
+        _stop(proc)
         shutil.rmtree(log, ignore_errors=True)

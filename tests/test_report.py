@@ -23,7 +23,7 @@ from cablescaffold.viz.paper import PAPER_TABLES
 
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
 # Figures per scenario: paper-sim has ideal encoders (no hardware figure), the tests have 6.
-EXPECTED_IMAGES = 5 + 6 + 6 + 1  # + the workspace map
+EXPECTED_IMAGES = 5 + 6 + 6 + 1 + 1  # + the workspace map and the sag comparison of rig facade
 
 
 class _Page(HTMLParser):

@@ -45,6 +45,7 @@ from .cable import (
 )
 from .kernels import tensions4_pose
 from .rig import Rig
+from .tension_lp import _solve3
 
 __all__ = [
     "CABLE_KEYS",
@@ -412,30 +413,6 @@ def _wrench_and_jacobian(x, y, th, anchors, attachments, codes, EA, w, L0, warm,
 
 
 @njit(cache=True, error_model="numpy")
-def _solve3(J, R, d):
-    """d = -J^-1 R by Cramer's rule (3x3); False when J is singular."""
-    a, b, c_ = J[0, 0], J[0, 1], J[0, 2]
-    e, f, g = J[1, 0], J[1, 1], J[1, 2]
-    h, i_, j = J[2, 0], J[2, 1], J[2, 2]
-    A0 = f * j - g * i_
-    A1 = g * h - e * j
-    A2 = e * i_ - f * h
-    det = a * A0 + b * A1 + c_ * A2
-    if det == 0.0 or not math.isfinite(det):
-        return False
-    B0 = c_ * i_ - b * j
-    B1 = a * j - c_ * h
-    B2 = b * h - a * i_
-    C0 = b * g - c_ * f
-    C1 = c_ * e - a * g
-    C2 = a * f - b * e
-    d[0] = -(A0 * R[0] + B0 * R[1] + C0 * R[2]) / det
-    d[1] = -(A1 * R[0] + B1 * R[1] + C1 * R[2]) / det
-    d[2] = -(A2 * R[0] + B2 * R[1] + C2 * R[2]) / det
-    return True
-
-
-@njit(cache=True, error_model="numpy")
 def _forward_batch(L0s, guesses, anchors, attachments, codes, EA, w, wext, fscale, mscale,
                    poses, residual, iters, ok):
     """Newton on the platform's equilibrium for each row of unstrained lengths L0s (N, n)
@@ -468,8 +445,10 @@ def _forward_batch(L0s, guesses, anchors, attachments, codes, EA, w, wext, fscal
             if merit <= FK_RTOL * FK_RTOL:
                 done = True
                 break
-            if not _solve3(J, R, d):
+            if not _solve3(J, R, d):  # the Newton step, -J^-1 R
                 break
+            for a_ in range(3):
+                d[a_] = -d[a_]
             a = 1.0
             accepted = False
             for _ in range(40):
