@@ -9,7 +9,7 @@ each importing only those below it (docs/architecture.md)::
     sim            plant, integrator, sensors, compiled closed loop, result, metrics, scenarios
     control        gains and units, reference planning, cord controllers
     trajectory     motion profiles and paths
-    model          rig description, kinematics, statics, workspace
+    model          rig description, the cable, kinematics, equilibrium, statics, workspace
     packs, validate, errors    named parameter packs, input checks, exceptions
 
 The short names of the documented API (``from cablescaffold import kinematics, statics``,
@@ -34,6 +34,8 @@ _SUBMODULES = {"model", "trajectory", "control", "sim", "viz", "batch", "cli", "
 _ALIASES = {
     "rig": "model.rig",
     "kinematics": "model.kinematics",
+    "cable": "model.cable",
+    "equilibrium": "model.equilibrium",
     "statics": "model.statics",
     "workspace": "model.workspace",
     "scenario": "sim.scenario",
