@@ -150,3 +150,35 @@ def test_sagging_rig_plan_differs_from_the_straight_one():
 def test_onboard_move_is_refused_for_a_sagging_rig():
     with pytest.raises(ScenarioError, match="straight-cable lengths.*sagging"):
         load_scenario("facade-lift").with_(controller="firmware", reference="onboard")
+
+
+def test_the_straight_specialisation_is_the_same_arithmetic():
+    """The plant's right-hand side and the closed loop are compiled twice from one source:
+    for any cable model, and for straight cables alone (the catenary's branch compiled out,
+    for the paper rig's speed). On a straight rig both give the same numbers, bit for bit."""
+    from cablescaffold.packs import STATE
+    from cablescaffold.sim import loop
+    from cablescaffold.sim.plant import derivative, derivative_straight, plant_params
+
+    rig = load_rig("paper")
+    X, l0z = initial_state(rig, [0.2, 0.3, 0.05], resting_tensions(rig, [0.2, 0.3, 0.05], 0.5))
+    X[3:6] = [0.01, -0.02, 0.1]
+    P = plant_params(rig, l0z)
+    V = np.array([3.0, -2.0, 1.0, 0.5])
+    a, b = np.empty_like(X), np.empty_like(X)
+    Ta, Tb = np.empty(4), np.empty(4)
+    derivative(X, V, P, a, Ta)
+    derivative_straight(X, V, P, b, Tb)
+    np.testing.assert_array_equal(a, b)
+    np.testing.assert_array_equal(Ta, Tb)
+    sc = load_scenario("paper-test1").with_(duration=1.0)
+    res = cs.simulate(sc)
+    key = (STATE.size(4), False)
+    original = loop._RUNS[key]
+    loop._RUNS[key] = loop.run_for(STATE.size(4), True)  # the general loop, on paper
+    try:
+        again = cs.simulate(sc)
+    finally:
+        loop._RUNS[key] = original
+    np.testing.assert_array_equal(res.pose, again.pose)
+    np.testing.assert_array_equal(res.tensions, again.tensions)

@@ -365,17 +365,18 @@ def test_specialised_loop_matches_the_generic_loop(n):
 
     sc = load_scenario("paper-sim").with_(rig=rig_with_cables(n), duration=0.3)
     res = cs.simulate(sc)
-    assert STATE.size(n) in loop._RUNS
+    key = (STATE.size(n), False)  # straight cables: the loop without the catenary's branch
+    assert key in loop._RUNS
     generic = loop._make_run(0, loop._STAMP)
     spec = loop.run_for(STATE.size(n))
     assert generic is not spec
     # same arithmetic: the pose logs agree exactly with those of the specialised loop
-    original = loop._RUNS[STATE.size(n)]
-    loop._RUNS[STATE.size(n)] = generic
+    original = loop._RUNS[key]
+    loop._RUNS[key] = generic
     try:
         again = cs.simulate(sc)
     finally:
-        loop._RUNS[STATE.size(n)] = original
+        loop._RUNS[key] = original
     np.testing.assert_array_equal(res.pose, again.pose)
 
 

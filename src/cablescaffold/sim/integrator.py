@@ -15,10 +15,10 @@ from numba import njit
 from ..control.reference import COUNT_RTOL
 from ..errors import CableSolveError
 from ..model.rig import Rig
-from .plant import derivative, plant_params, state_size
+from .plant import derivative, derivative_of, derivative_straight, plant_params, state_size
 
 __all__ = ["rk4_step", "rk4_finish", "rk4_stages", "rk4_advance", "Plant", "substeps",
-           "check_cable_solves"]
+           "check_cable_solves", "rk4_stages_straight", "rk4_advance_straight"]
 
 
 def substeps(period: float, step: float) -> int:
@@ -71,22 +71,53 @@ def rk4_advance(X, V, h, steps, P, k1, k2, k3, k4, Xt, T):
     derivative(X, V, P, k1, T)
 
 
-@njit(error_model="numpy", inline="always")
-def rk4_stages(X, V, h, P, k1, k2, k3, k4, Xt, T, m):
-    """The body of :func:`rk4_finish` for a state of length ``m``, inlined where it is called:
-    a compiled loop that passes a constant ``m`` (the closed loop does, per rig size) gets the
-    update loops unrolled and no call (about 20 % off a closed-loop run)."""
-    for j in range(m):
-        Xt[j] = X[j] + 0.5 * h * k1[j]
-    derivative(Xt, V, P, k2, T)
-    for j in range(m):
-        Xt[j] = X[j] + 0.5 * h * k2[j]
-    derivative(Xt, V, P, k3, T)
-    for j in range(m):
-        Xt[j] = X[j] + h * k3[j]
-    derivative(Xt, V, P, k4, T)
-    for j in range(m):
-        X[j] += h / 6.0 * (k1[j] + 2.0 * k2[j] + 2.0 * k3[j] + k4[j])
+def _make_stages(any_model: bool):
+    """:func:`rk4_stages` over the general right-hand side (``any_model``) or over the
+    straight cables' (:func:`~cablescaffold.sim.plant.derivative_straight`); the flag is a
+    constant of the closure, its branch compiled out."""
+
+    def rk4_stages(X, V, h, P, k1, k2, k3, k4, Xt, T, m):
+        """The body of :func:`rk4_finish` for a state of length ``m``, inlined where it is
+        called: a compiled loop that passes a constant ``m`` (the closed loop does, per rig
+        size) gets the update loops unrolled and no call (about 20 % off a closed-loop
+        run)."""
+        for j in range(m):
+            Xt[j] = X[j] + 0.5 * h * k1[j]
+        if any_model:
+            derivative(Xt, V, P, k2, T)
+        else:
+            derivative_straight(Xt, V, P, k2, T)
+        for j in range(m):
+            Xt[j] = X[j] + 0.5 * h * k2[j]
+        if any_model:
+            derivative(Xt, V, P, k3, T)
+        else:
+            derivative_straight(Xt, V, P, k3, T)
+        for j in range(m):
+            Xt[j] = X[j] + h * k3[j]
+        if any_model:
+            derivative(Xt, V, P, k4, T)
+        else:
+            derivative_straight(Xt, V, P, k4, T)
+        for j in range(m):
+            X[j] += h / 6.0 * (k1[j] + 2.0 * k2[j] + 2.0 * k3[j] + k4[j])
+
+    return njit(error_model="numpy", inline="always")(rk4_stages)
+
+
+rk4_stages = _make_stages(True)
+rk4_stages_straight = _make_stages(False)
+
+
+@njit(cache=True, error_model="numpy")
+def rk4_advance_straight(X, V, h, steps, P, k1, k2, k3, k4, Xt, T):
+    """:func:`rk4_advance` over the straight cables' right-hand side (a rig without
+    catenaries: the same numbers, without the catenary's branch)."""
+    m = X.shape[0]
+    for _ in range(steps):
+        derivative_straight(X, V, P, k1, T)
+        rk4_stages_straight(X, V, h, P, k1, k2, k3, k4, Xt, T, m)
+    derivative_straight(X, V, P, k1, T)
 
 
 def check_cable_solves(params, t: float) -> None:
@@ -136,6 +167,8 @@ class Plant:
         m = state_size(n)
         self._work = tuple(np.zeros(m) for _ in range(5))
         self.tensions = np.zeros(n)
+        # a rig without catenaries steps through the straight cables' right-hand side
+        self._advance = rk4_advance if rig.sagging else rk4_advance_straight
 
     def step(self, V, duration: float) -> None:
         """Advance by ``duration`` (s) holding voltages ``V`` (n,), V.
@@ -148,7 +181,7 @@ class Plant:
         steps = substeps(duration, self.h)
         h = duration / steps
         Vv = np.ascontiguousarray(V, dtype=float)
-        rk4_advance(self.X, Vv, h, steps, self.params, *self._work, self.tensions)
+        self._advance(self.X, Vv, h, steps, self.params, *self._work, self.tensions)
         self.t += duration
         check_cable_solves(self.params, self.t)
 
@@ -156,5 +189,5 @@ class Plant:
         """``dX/dt`` at the current state and voltages ``V`` (n,), SI."""
         d = np.zeros_like(self.X)
         T = np.zeros(self.rig.n)
-        derivative(self.X, np.ascontiguousarray(V, float), self.params, d, T)
+        derivative_of(self.params)(self.X, np.ascontiguousarray(V, float), self.params, d, T)
         return d

@@ -25,8 +25,8 @@ from . import integrator as _integrator
 from . import plant as _plant
 from . import sensors as _sensors
 from . import state as _state
-from .integrator import rk4_stages
-from .plant import derivative
+from .integrator import rk4_stages, rk4_stages_straight
+from .plant import derivative, derivative_straight
 from .sensors import read_sensors
 
 __all__ = ["closed_loop", "run_for", "DIVERGENCE_LIMIT"]
@@ -43,9 +43,12 @@ def _source_stamp(*modules) -> int:
     return int.from_bytes(h.digest()[:7], "little")
 
 
-def _make_run(size: int, stamp: int):
+def _make_run(size: int, stamp: int, any_model: bool = False):
     """The compiled closed loop for states of length ``size`` (0: any length): a constant
     length lets the compiler unroll the Runge-Kutta updates (same arithmetic).
+
+    ``any_model``: the plant's general right-hand side (a rig with catenary cables), else
+    the straight cables' (its branch compiled out: the paper rig's loop as it always ran).
 
     ``stamp`` (>= 0) identifies the source of the kernels that the loop compiles in: numba
     keys its on-disk cache on this file only, so without it an edit of the plant, the
@@ -90,9 +93,10 @@ def _make_run(size: int, stamp: int):
                     bad = True
             if bad:
                 return 1, k
-            for i in range(n):
-                if P.fail[i] != 0:  # a catenary's solve failed during the last period
-                    return 3, k
+            if any_model:
+                for i in range(n):
+                    if P.fail[i] != 0:  # a catenary's solve failed during the last period
+                        return 3, k
             kn = k if k < noise.shape[0] else noise.shape[0] - 1  # one row of zeros: no noise
             read_sensors(X, S, noise, kn, counts, currents)
             for i in range(n):
@@ -105,13 +109,19 @@ def _make_run(size: int, stamp: int):
             for s in range(sub):
                 # derivative + rk4_finish is rk4_step; at the start of a period the same
                 # right-hand side gives the logged tensions
-                derivative(X, V, P, k1, T)
+                if any_model:
+                    derivative(X, V, P, k1, T)
+                else:
+                    derivative_straight(X, V, P, k1, T)
                 if s == 0:
                     for i in range(n):
                         log_T[i, k] = T[i]
                     if k == K:
                         break
-                rk4_stages(X, V, h, P, k1, k2, k3, k4, Xt, T, m)  # inlined, rk4_finish
+                if any_model:  # inlined, rk4_finish
+                    rk4_stages(X, V, h, P, k1, k2, k3, k4, Xt, T, m)
+                else:
+                    rk4_stages_straight(X, V, h, P, k1, k2, k3, k4, Xt, T, m)
         return 0, -1
 
     return njit(cache=True, error_model="numpy")(_run)
@@ -125,15 +135,17 @@ _STAMP = _source_stamp(_plant, _integrator, _sensors, _state, _controller, _kern
 # closure's cells (size, stamp) are part of numba's cache key, so each specialisation is its
 # own, stable entry of the one index of ``_run`` (tests/test_tensions_any_n.py checks that
 # 5- and 8-cable runs load from the cache in a fresh process). The paper rig's is made now.
-_RUNS: dict[int, object] = {}
+_RUNS: dict[tuple[int, bool], object] = {}
 
 
-def run_for(size: int):
-    """The compiled closed loop specialised to states of length ``size`` (made on first use,
-    then kept; numba's on-disk cache serves later processes)."""
-    run = _RUNS.get(size)
+def run_for(size: int, any_model: bool = False):
+    """The compiled closed loop specialised to states of length ``size`` and to the cable
+    models (``any_model``: catenaries too; made on first use, then kept; numba's on-disk
+    cache serves later processes)."""
+    key = (size, bool(any_model))
+    run = _RUNS.get(key)
     if run is None:
-        run = _RUNS[size] = _make_run(size, _STAMP)
+        run = _RUNS[key] = _make_run(size, _STAMP, bool(any_model))
     return run
 
 
@@ -145,5 +157,5 @@ def closed_loop(X, P, S, Cp, Cr, Cs, K, sub, h, noise, log_X, log_T, log_duty, l
     for the arguments. Returns ``(status, k_fail)``: status 0 ok, 1 the state diverged at
     period ``k_fail``, 3 a cable's solve failed in the period before ``k_fail``
     (``P.fail``)."""
-    run = run_for(X.shape[0])
+    run = run_for(X.shape[0], bool(np.any(np.asarray(P.model) != 0)))
     return run(X, P, S, Cp, Cr, Cs, K, sub, h, noise, log_X, log_T, log_duty, log_counts)

@@ -69,6 +69,8 @@ __all__ = [
     "PlantParams",
     "plant_params",
     "derivative",
+    "derivative_straight",
+    "derivative_of",
     "state_size",
     "STICK_TIME",
     "initial_state",
@@ -119,76 +121,102 @@ def state_size(n: int) -> int:
     return STATE.size(n)
 
 
-@njit(cache=True, error_model="numpy")
-def derivative(X, V, P, dX, T):
-    """Right-hand side ``dX = f(X, V)``; also fills the cable tensions ``T`` (n,), N.
+@njit(cache=True, error_model="numpy", inline="always")
+def _straight_force(P, i, ox, oy, li, ux, uy, vx, vy, om, l0, l0dot):
+    """Straight cable ``i``'s force on the platform (fx, fy) N, its moment N*m and its
+    tension N, from its chord (length ``li``, unit vector ``ux, uy``, attachment offset
+    ``ox, oy``) and the platform's velocity."""
+    # d(d)/dt = -(v + omega x o)
+    ldot = -(ux * (vx - om * oy) + uy * (vy + om * ox))
+    t = straight_tension(li, l0, P.EA[i], P.cA[i], ldot, l0dot)
+    return t * ux, t * uy, t * (ox * uy - oy * ux), t
 
-    Parameters
-    ----------
-    X : ndarray, shape (6 + 3 n,)
-        State (:data:`cablescaffold.packs.STATE`), SI.
-    V : ndarray, shape (n,), V
-        Motor voltages.
-    P : PlantParams
-    dX : ndarray, shape (6 + 3 n,)
-        Output: the state's time derivative.
-    T : ndarray, shape (n,), N
-        Output: cable tensions.
 
-    Divisions by constants are multiplications by their precomputed reciprocals (``J_inv``,
-    ``L_inv``, ``J_stick``; :func:`plant_params`): the same equations, a few roundings apart
-    (paper-sim's figures move by under 3e-12 relative), and about 6 % off a step.
-    """
-    n = P.anchors.shape[0]
-    x, y, th, vx, vy, om = X[I_X], X[I_Y], X[I_THETA], X[I_VX], X[I_VY], X[I_OMEGA]
-    cs = math.cos(th)
-    sn = math.sin(th)
-    fx = 0.0
-    fy = -P.mass * P.gravity
-    mz = 0.0
-    for i in range(n):
-        q = X[i_q(n, i)]
-        qd = X[i_qd(n, i)]
-        cur = X[i_current(n, i)]
-        ox, oy, li, ux, uy = cable_geometry(P.anchors, P.attachments, i, x, y, cs, sn)
-        l0 = P.l0_zero[i] - P.r[i] * q
-        l0dot = -P.r[i] * qd
-        if P.model[i] == CATENARY:
-            fcx, fcy, t, t_drum = catenary_force(P, i, x + ox, y + oy, vx - om * oy,
-                                                 vy + om * ox, l0, l0dot)
+def _make_derivative(any_model: bool):
+    """The right-hand side, compiled for rigs with any cable model (``any_model``) or for
+    straight cables alone. One source: the flag is a constant of the closure, so the
+    straight version has the catenary's branch compiled out (numba prunes it) and runs the
+    paper rig's arithmetic, and its speed, exactly as before the cable had models."""
+
+    def derivative(X, V, P, dX, T):
+        """Right-hand side ``dX = f(X, V)``; also fills the cable tensions ``T`` (n,), N.
+
+        Parameters
+        ----------
+        X : ndarray, shape (6 + 3 n,)
+            State (:data:`cablescaffold.packs.STATE`), SI.
+        V : ndarray, shape (n,), V
+            Motor voltages.
+        P : PlantParams
+        dX : ndarray, shape (6 + 3 n,)
+            Output: the state's time derivative.
+        T : ndarray, shape (n,), N
+            Output: cable tensions.
+
+        Divisions by constants are multiplications by their precomputed reciprocals (``J_inv``,
+        ``L_inv``, ``J_stick``; :func:`plant_params`): the same equations, a few roundings apart
+        (paper-sim's figures move by under 3e-12 relative), and about 6 % off a step.
+        """
+        n = P.anchors.shape[0]
+        x, y, th, vx, vy, om = X[I_X], X[I_Y], X[I_THETA], X[I_VX], X[I_VY], X[I_OMEGA]
+        cs = math.cos(th)
+        sn = math.sin(th)
+        fx = 0.0
+        fy = -P.mass * P.gravity
+        mz = 0.0
+        for i in range(n):
+            q = X[i_q(n, i)]
+            qd = X[i_qd(n, i)]
+            cur = X[i_current(n, i)]
+            ox, oy, li, ux, uy = cable_geometry(P.anchors, P.attachments, i, x, y, cs, sn)
+            l0 = P.l0_zero[i] - P.r[i] * q
+            l0dot = -P.r[i] * qd
+            if any_model:
+                if P.model[i] == CATENARY:
+                    fcx, fcy, t, t_drum = catenary_force(P, i, x + ox, y + oy, vx - om * oy,
+                                                         vy + om * ox, l0, l0dot)
+                    mcz = ox * fcy - oy * fcx
+                else:
+                    fcx, fcy, mcz, t = _straight_force(P, i, ox, oy, li, ux, uy, vx, vy, om,
+                                                       l0, l0dot)
+                    t_drum = t
+            else:
+                fcx, fcy, mcz, t = _straight_force(P, i, ox, oy, li, ux, uy, vx, vy, om, l0,
+                                                   l0dot)
+                t_drum = t
             fx += fcx
             fy += fcy
-            mz += ox * fcy - oy * fcx
-        else:
-            # d(d)/dt = -(v + omega x o)
-            ldot = -(ux * (vx - om * oy) + uy * (vy + om * ox))
-            t = straight_tension(li, l0, P.EA[i], P.cA[i], ldot, l0dot)
-            t_drum = t
-            fx += t * ux
-            fy += t * uy
-            mz += t * (ox * uy - oy * ux)
-        T[i] = t
-        # winch
-        tau_m = P.N[i] * P.Kt[i] * cur
-        tau = tau_m - t_drum * P.r[i] - P.c[i] * qd
-        if abs(qd) > P.w_stick[i]:
-            tf = -P.tau0[i] if qd > 0 else P.tau0[i]
-        else:
-            tf = -tau - P.J_stick[i] * qd
-            if tf > P.tau0[i]:
-                tf = P.tau0[i]
-            elif tf < -P.tau0[i]:
-                tf = -P.tau0[i]
-        dX[i_q(n, i)] = qd
-        dX[i_qd(n, i)] = (tau + tf) * P.J_inv[i]
-        dX[i_current(n, i)] = (V[i] - P.R[i] * cur - P.Ke[i] * P.N[i] * qd) * P.L_inv[i]
-    dX[I_X] = vx
-    dX[I_Y] = vy
-    dX[I_THETA] = om
-    m_inv = 1.0 / P.mass
-    dX[I_VX] = fx * m_inv
-    dX[I_VY] = fy * m_inv
-    dX[I_OMEGA] = mz / P.inertia
+            mz += mcz
+            T[i] = t
+            # winch
+            tau_m = P.N[i] * P.Kt[i] * cur
+            tau = tau_m - t_drum * P.r[i] - P.c[i] * qd
+            if abs(qd) > P.w_stick[i]:
+                tf = -P.tau0[i] if qd > 0 else P.tau0[i]
+            else:
+                tf = -tau - P.J_stick[i] * qd
+                if tf > P.tau0[i]:
+                    tf = P.tau0[i]
+                elif tf < -P.tau0[i]:
+                    tf = -P.tau0[i]
+            dX[i_q(n, i)] = qd
+            dX[i_qd(n, i)] = (tau + tf) * P.J_inv[i]
+            dX[i_current(n, i)] = (V[i] - P.R[i] * cur - P.Ke[i] * P.N[i] * qd) * P.L_inv[i]
+        dX[I_X] = vx
+        dX[I_Y] = vy
+        dX[I_THETA] = om
+        m_inv = 1.0 / P.mass
+        dX[I_VX] = fx * m_inv
+        dX[I_VY] = fy * m_inv
+        dX[I_OMEGA] = mz / P.inertia
+
+    return njit(cache=True, error_model="numpy")(derivative)
+
+
+# the general right-hand side (any cable model), and the straight cables' (the compiled loop
+# and the plant of a rig without catenaries take it)
+derivative = _make_derivative(True)
+derivative_straight = _make_derivative(False)
 
 
 @njit(cache=True, error_model="numpy")
@@ -233,6 +261,12 @@ def catenary_force(P, i, bx, by, vbx, vby, l0, l0dot):
     if t_anchor < 0.0:
         t_anchor = 0.0
     return -sx * Gx, -Gz, math.sqrt(Gx * Gx + Gz * Gz), t_anchor
+
+
+def derivative_of(P):
+    """The right-hand side for plant parameters ``P``: :func:`derivative_straight` when every
+    cable is straight, else the general :func:`derivative` (the same equations)."""
+    return derivative if np.any(np.asarray(P.model) != 0) else derivative_straight
 
 
 def initial_state(rig: Rig, pose, tensions) -> tuple[np.ndarray, np.ndarray]:
