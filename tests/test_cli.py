@@ -287,3 +287,24 @@ def test_simulate_writes_complete_csv_and_metrics(tmp_path):
     assert metrics["rms_error"] == expected.metrics["rms_error"]
     assert result["rms_error"] == metrics["rms_error"]
     assert result["files"] == [str(out / "timeseries.csv"), str(out / "metrics.json")]
+
+
+def test_ik_and_fk_unstrained_with_sag_round_trip():
+    """The facade rig's ropes: ik gives the unstrained lengths that hold a pose, fk
+    --unstrained finds the pose again from them; sag and the two tensions differ there."""
+    d = run_json("ik", "5.5", "6.5", "0.01", "--rig", "facade")
+    assert d["cable_model"] == ["catenary"] * 4 and d["feasible"]
+    for c in d["cables"]:
+        assert c["sag"] > 0 and c["tension_platform"] != c["tension_anchor"]
+        assert c["unstrained_length"] < c["chord_length"] + 0.01
+    lengths = [repr(c["unstrained_length"]) for c in d["cables"]]
+    f = run_json("fk", *lengths, "--rig", "facade", "--unstrained")
+    np.testing.assert_allclose(f["pose"], [5.5, 6.5, 0.01], atol=1e-8)
+    assert f["inside_frame"] and f["over_tension_limit"] == []
+    for a, b in zip(d["cables"], f["cables"], strict=True):
+        assert b["tension_platform"] == pytest.approx(a["tension_platform"], rel=1e-7)
+    # ropes far too short: a pose, but over every rope's working load, said so
+    f = run_json("fk", "1", "1", "1", "1", "--rig", "facade", "--unstrained")
+    assert f["over_tension_limit"] == [1, 2, 3, 4]
+    bad = run_process("fk", "8", "8", "8", "--rig", "facade", "--unstrained")
+    assert bad.returncode == 2 and "expected 4 unstrained lengths" in bad.stderr

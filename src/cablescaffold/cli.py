@@ -211,6 +211,8 @@ def fk(
 
 def _fk_unstrained(r, vals: list[float], cables: str | None, as_json: bool) -> None:
     """``fk --unstrained``: the equilibrium pose for the unstrained lengths of all cables."""
+    import numpy as np
+
     from .model.equilibrium import solve_forward
 
     if cables is not None:
@@ -229,10 +231,22 @@ def _fk_unstrained(r, vals: list[float], cables: str | None, as_json: bool) -> N
             "carry it, or lengths far from any pose in the frame)", "lengths")
     pose = fw.pose.tolist()
     states = fw.cables.per_cable()
+    from .model.kinematics import inside_frame
+
+    inside = bool(inside_frame(r, fw.pose))
+    top = np.maximum(fw.cables.tension_platform, fw.cables.tension_anchor)
+    over = [i + 1 for i in np.flatnonzero(top > r.tension_limit)]
     if as_json:
         _emit_json({"pose": pose, "unstrained_lengths": vals,
-                    "wrench_residual": float(fw.residual), "cables": states})
+                    "wrench_residual": float(fw.residual), "inside_frame": inside,
+                    "over_tension_limit": over, "cables": states})
         return
+    if not inside:
+        typer.echo(f"warning: the platform hangs outside the {r.frame_width:g} x "
+                   f"{r.frame_height:g} m frame with these lengths", err=True)
+    if over:
+        typer.echo("warning: cables " + ", ".join(map(str, over)) + " would carry more than "
+                   "their tension limit (t_max, or breaking_load / safety_factor)", err=True)
     typer.echo(f"pose: x = {pose[0]:.6f} m, y = {pose[1]:.6f} m, theta = {pose[2]:.6f} rad")
     for i, c in enumerate(states, start=1):
         typer.echo(f"  cable {i}: chord {c['chord_length']:.6f} m, tension "
