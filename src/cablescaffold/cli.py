@@ -235,7 +235,7 @@ def _fk_unstrained(r, vals: list[float], cables: str | None, as_json: bool) -> N
 
     inside = bool(inside_frame(r, fw.pose))
     top = np.maximum(fw.cables.tension_platform, fw.cables.tension_anchor)
-    over = [i + 1 for i in np.flatnonzero(top > r.tension_limit)]
+    over = [int(i) + 1 for i in np.flatnonzero(top > r.tension_limit)]
     if as_json:
         _emit_json({"pose": pose, "unstrained_lengths": vals,
                     "wrench_residual": float(fw.residual), "inside_frame": inside,
