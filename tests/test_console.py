@@ -524,6 +524,24 @@ def _stop(proc) -> None:
         proc.wait(timeout=5)
 
 
+def _compile_sag_kernels(rig) -> None:
+    """Run the sagging rig's compiled kernels once here: numba caches them on disk, and the
+    console's and the virtual rig's processes load them instead of compiling them (10-20 s
+    on a fresh checkout) while the page waits for its Home."""
+    from cablescaffold.model.equilibrium import cable_shapes, solve_forward, solve_inverse
+    from cablescaffold.model.workspace import workspace_map
+    from cablescaffold.sim.integrator import Plant
+    from cablescaffold.sim.plant import initial_state
+
+    pose = np.array([6.0, 6.0, 0.0])
+    eq = solve_inverse(rig, pose)
+    solve_forward(rig, eq.cables.unstrained_length, guess=pose)
+    cable_shapes(rig, pose, eq.cables, 12)
+    workspace_map(rig, 0.0, resolution=(8, 8))
+    X0, l0z = initial_state(rig, pose, eq.statics.tensions)
+    Plant(rig, X0, l0z, h=1e-3).step(np.zeros(rig.n), 2e-3)
+
+
 def test_a_sagging_rig_is_drawn_as_catenaries(browser):
     """On the facade rig the console sends each rope's catenary (points from anchor to
     attachment, below the chord by the rope's sag) and the page draws them. The Arduino
@@ -541,6 +559,7 @@ def test_a_sagging_rig_is_drawn_as_catenaries(browser):
                                                          "facade-lift.toml").read_text()
     scenario = log / "lift.toml"
     scenario.write_text(text.replace('rig = "facade"', f'rig = "{rig_file}"'))
+    _compile_sag_kernels(load_rig(str(rig_file)))
     proc = subprocess.Popen(
         [sys.executable, "-m", "cablescaffold.cli", "console", "--virtual", "--scenario",
          str(scenario), "--pose", "6", "6", "0", "--http", "127.0.0.1:0", "--log",
