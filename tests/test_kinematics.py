@@ -270,6 +270,9 @@ def test_length_accelerations_equal_central_differences(pose, v, a):
     D1, D2, D3, D4 = _path_derivative_bounds(v, a, h)
     lmin = _lmin(pose, v, a, h)
     tol = h**2 / 6 * _norm_fourth(D1, D2, D3, D4, lmin) + 8 * EPS * D1 / h
+    # an acceleration near the smallest normal float (2e-308) gives rates that underflow
+    # into subnormals, which keep few digits: 1e-290 m/s^2 is far below any physical one
+    tol += 1e-290
     np.testing.assert_allclose(acc, fd, rtol=0, atol=tol)
 
 
