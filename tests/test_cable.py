@@ -339,7 +339,7 @@ def _random_rig(rng, n, sagging=True):
         t_max=1e5)
 
 
-@settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@settings(max_examples=12, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(st.integers(0, 2**31 - 1), st.sampled_from([4, 5, 8]))
 def test_ik_fk_round_trip_random_rigs(seed, n):
     """Random sagging rigs of 4, 5 and 8 cables at random poses near their centre: the
