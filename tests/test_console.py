@@ -90,6 +90,16 @@ class Console:
             return json.loads(r.read())
 
 
+def _stop(proc) -> None:
+    """Stop a console process as Ctrl-C would, killing it if it does not end."""
+    proc.send_signal(signal.SIGINT)
+    try:
+        proc.wait(timeout=20)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        proc.wait(timeout=5)
+
+
 @pytest.fixture(scope="module")
 def console():
     log = Path(tempfile.mkdtemp(prefix="cs-console-test-"))
@@ -105,12 +115,7 @@ def console():
         yield Console(proc, line.split()[-1], log / "rig")
     finally:
         if proc.poll() is None:
-            proc.send_signal(signal.SIGINT)
-            try:
-                proc.wait(timeout=20)
-            except subprocess.TimeoutExpired:
-                proc.kill()
-                proc.wait(timeout=5)
+            _stop(proc)
         shutil.rmtree(log, ignore_errors=True)
 
 
@@ -512,16 +517,6 @@ def test_a_non_loopback_bind_needs_the_token():
             assert b"Emergency stop" in r.read()
     finally:
         _stop(proc)
-
-
-def _stop(proc) -> None:
-    """Stop a console process as Ctrl-C would, killing it if it does not end."""
-    proc.send_signal(signal.SIGINT)
-    try:
-        proc.wait(timeout=20)
-    except subprocess.TimeoutExpired:
-        proc.kill()
-        proc.wait(timeout=5)
 
 
 def _compile_sag_kernels(rig) -> None:

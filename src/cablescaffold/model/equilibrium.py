@@ -43,7 +43,7 @@ from .cable import (
     end_state,
     shape_points,
 )
-from .kernels import tensions4_pose
+from .kernels import store4, tensions4_pose
 from .rig import Rig
 from .tension_lp import _solve3
 
@@ -301,18 +301,12 @@ def _inverse4_path(P, wr, anchors, attachments, codes, EA, w, lo, hi, method, pr
                 if st == FAILED:
                     bad = True
             f, cl, r_, a, b, m = tensions4_pose(W, wk, los, his, method, pk, t, h)
-            feasible[k] = f
-            closure[k] = cl
-            reason[k] = r_
-            margin[k] = m
-            interval[k, 0] = a
-            interval[k, 1] = b
+            store4(k, f, cl, r_, a, b, m, t, h, True, feasible, closure, reason, margin, T,
+                   H, interval)
             finite = True
             change = 0.0
             scale = 1.0
             for i in range(4):
-                H[k, i] = h[i]
-                T[k, i] = t[i]
                 los_out[k, i] = los[i]
                 if not math.isfinite(t[i]):
                     finite = False

@@ -203,6 +203,23 @@ def tensions4_pose(W, w, lo, hi, method, prev, t, h):
     return feasible, closure, reason, lam_lo, lam_hi, margin
 
 
+@njit(cache=True, error_model="numpy", inline="always")
+def store4(k, f, c, r, a, b, m, t, h, full, feasible, closure, reason, margin, T, H,
+           interval):
+    """Row ``k`` of the batch outputs from one :func:`tensions4_pose` (its verdicts always;
+    tensions, null vector and interval when ``full``)."""
+    feasible[k] = f
+    closure[k] = c
+    reason[k] = r
+    margin[k] = m
+    if full:
+        for i in range(4):
+            T[k, i] = t[i]
+            H[k, i] = h[i]
+        interval[k, 0] = a
+        interval[k, 1] = b
+
+
 @njit(cache=True, error_model="numpy")
 def tensions4_batch(poses, wrenches, anchors, attachments, lo, hi, method, prevs,
                     T, H, feasible, closure, reason, interval, margin):
@@ -229,16 +246,8 @@ def tensions4_batch(poses, wrenches, anchors, attachments, lo, hi, method, prevs
             for i in range(4):
                 pk[i] = prevs[k, i]
         f, c, r, a, b, m = tensions4_pose(W, wk, lo, hi, method, pk, t, h)
-        feasible[k] = f
-        closure[k] = c
-        reason[k] = r
-        margin[k] = m
-        if full:
-            for i in range(4):
-                T[k, i] = t[i]
-                H[k, i] = h[i]
-            interval[k, 0] = a
-            interval[k, 1] = b
+        store4(k, f, c, r, a, b, m, t, h, full, feasible, closure, reason, margin, T, H,
+               interval)
 
 
 @njit(cache=True, error_model="numpy")
@@ -267,15 +276,8 @@ def tensions4_batch_w(Ws, wrenches, los, his, method, prevs, T, H, feasible, clo
             if method == 2:
                 pk[i] = prevs[k, i]
         f, c, r_, a, b, m = tensions4_pose(W, wk, lo, hi, method, pk, t, h)
-        feasible[k] = f
-        closure[k] = c
-        reason[k] = r_
-        margin[k] = m
-        for i in range(4):
-            T[k, i] = t[i]
-            H[k, i] = h[i]
-        interval[k, 0] = a
-        interval[k, 1] = b
+        store4(k, f, c, r_, a, b, m, t, h, True, feasible, closure, reason, margin, T, H,
+               interval)
 
 
 @njit(cache=True, error_model="numpy")
