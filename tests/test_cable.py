@@ -227,7 +227,9 @@ def test_solve_reaches_the_end_point_or_flags_it(g):
 @given(geometry, st.floats(-0.2, 0.2))
 def test_warm_start_gives_the_cold_answer(g, jump):
     """A warm start from a neighbouring solution (a step along a path, up to 20 % of the
-    span) converges to the same end force."""
+    span) converges to the same end force: to 1e-9 of it, or, for a cable whose end force
+    the end point barely fixes (nearly slack: its compliance huge), to what the solve's
+    end-point tolerance allows, the stiffness times twice that tolerance."""
     h, v, ratio, EA, w = g
     c = math.hypot(h, v)
     if c < 0.05 or h < 1e-3 * c:
@@ -240,7 +242,11 @@ def test_warm_start_gives_the_cold_answer(g, jump):
     warm = solve(h, v, L0, EA, w, warm=near[:2])
     assert warm[2] == C.OK
     scale = math.hypot(cold[0], cold[1]) + w * L0
-    np.testing.assert_allclose(warm[:2], cold[:2], rtol=0, atol=1e-9 * scale)
+    _, _, Jxx, Jxz, Jzz, *_ = C.catenary_offsets(cold[0], cold[1], L0, EA, w)
+    stiffness = np.max(np.linalg.eigvalsh(np.linalg.inv([[Jxx, Jxz], [Jxz, Jzz]])))
+    tol = C.NEWTON_RTOL * (c + L0)
+    np.testing.assert_allclose(warm[:2], cold[:2], rtol=0,
+                               atol=1e-9 * scale + 2 * stiffness * tol)
 
 
 def test_shape_ends_on_the_attachment_and_hangs_below_the_chord():

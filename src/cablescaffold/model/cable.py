@@ -99,6 +99,10 @@ NEWTON_RTOL = 1e-13
 # Newton's error after it is of the order of its square (1e-18 here, with the curvature of
 # these relations of order one in relative terms), below NEWTON_RTOL.
 NEWTON_FINAL_STEP = 1e-9
+# ... and only when the end point is already within this many tolerances: a nearly slack
+# cable (its compliance huge, its relations far from linear) can take a small step in force
+# that still moves its end by much more than the tolerance.
+FINAL_STEP_RESIDUAL = 1e3
 # Backtracking halvings of a Newton step before the solve gives up.
 LINE_SEARCH_MAX = 40
 # Below this w L0 / T (relative), the sag is the parabola's w_perp c^2 / (8 T): the two
@@ -306,7 +310,8 @@ def _newton(h, v, c, L0, EA, w, Fx0, Fz0, tol):
             if r2 <= tol * tol:
                 return Fx, Fz, OK, it
             return Fx, Fz, FAILED, it
-        if r2 <= tol * tol or abs(dFx) + abs(dFz) <= NEWTON_FINAL_STEP * (Fx + abs(Fz)):
+        if r2 <= tol * tol or (abs(dFx) + abs(dFz) <= NEWTON_FINAL_STEP * (Fx + abs(Fz))
+                               and r2 <= (FINAL_STEP_RESIDUAL * tol) ** 2):
             # converged, or inside the quadratic basin: the step already computed is taken
             # without evaluating its result (its error is of the order of its square), which
             # brings the force to rounding (an end point within tol can still leave the force

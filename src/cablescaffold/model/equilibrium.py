@@ -66,11 +66,13 @@ CABLE_KEYS = ("unstrained_length", "chord_length", "tension_platform", "tension_
               "angle_anchor", "angle_platform")
 
 # Fixed point of the inverse problem: stop when no tension changes by more than this
-# fraction of the largest one. The equilibrium residual left is that change times the
-# directions' sensitivity to tension (about w L / T^2 per newton), so below 1e-12 of the
-# weight on the facade rig (measured: 2e-10 of it at most over 1e5 poses, benchmarks/
-# bench_sag.py); 1e-13 would cost one more iteration for nothing a user sees.
-TENSION_RTOL = 1e-10
+# fraction of the largest one. The equilibrium residual left is of the order of that change
+# (the last distribution balances the platform with the directions of the tensions before
+# it), so relative to the weight it grows with the internal force: 1e-12 keeps it below
+# 1e-9 of the weight for tensions up to a few hundred weights (a light platform between
+# heavily pretensioned ropes), at one iteration more than 1e-10 (the contraction is about
+# 1e-2 per iteration on the facade rig).
+TENSION_RTOL = 1e-12
 # Iterations allowed; the contraction factor ~ w L / T is 0.01-0.1 for taut ropes (4-15
 # iterations to 1e-13); a pose still moving after this many is reported as not converged.
 MAX_ITER = 60
@@ -84,8 +86,11 @@ REASON_TEXT = ("a cable cannot hold the pose: no catenary through its anchor and
 # Reason code of a pose whose fixed point did not settle within MAX_ITER iterations.
 REASON_UNSETTLED = 7
 # Forward problem: Newton on the wrench residual; converged below this fraction of the
-# platform's weight (forces) and of weight * platform size (moments).
-FK_RTOL = 1e-11
+# platform's weight (forces) and of weight * platform size (moments). The cables' forces are
+# known to about 1e-15 of their tension, which on a light platform between taut ropes is
+# already 1e-12 of its weight: 1e-10 leaves room for that floor (the pose is then right to
+# about 1e-13 m).
+FK_RTOL = 1e-10
 FK_MAX_ITER = 80
 
 
