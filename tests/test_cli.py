@@ -308,3 +308,18 @@ def test_ik_and_fk_unstrained_with_sag_round_trip():
     assert f["over_tension_limit"] == [1, 2, 3, 4]
     bad = run_process("fk", "8", "8", "8", "--rig", "facade", "--unstrained")
     assert bad.returncode == 2 and "expected 4 unstrained lengths" in bad.stderr
+
+
+def test_rig_show_says_what_a_missing_value_means(tmp_path):
+    """An optional value left out is either derived (its value and how) or not given (what
+    that turns off), never a bare 'inf (derived)'."""
+    text = PAPER_TOML.replace("\nbreaking_load = 200.0", "\n# no rating")
+    path = tmp_path / "r.toml"
+    path.write_text(text)
+    out = run("rig", "show", str(path))
+    line = next(ln for ln in out.splitlines() if ln.strip().startswith("breaking_load"))
+    assert "not given" in line and "unrated" in line and "inf" not in line
+    line = next(ln for ln in out.splitlines() if ln.strip().startswith("safety_factor"))
+    assert "not given" in line and "t_max" in line
+    line = next(ln for ln in out.splitlines() if ln.strip().startswith("t_max"))
+    assert "80 N (derived: motor torque limit * gear / r)" in line

@@ -518,15 +518,19 @@ def rig_show(
         typer.echo(f"[{sec}]")
         for key, f in fields.items():
             v = d[sec].get(key)
+            unit = "" if f.unit in ("", "1") else f" {f.unit}"
+            if v is None and f.missing.startswith("not given"):
+                typer.echo(f"  {key:18s} {f.missing}")
+                continue
             if v is None:
                 raw = r.value(sec, key)
                 v = list(raw) if isinstance(raw, tuple) else np.atleast_1d(raw).tolist()
                 same = all(x == v[0] for x in v)
                 first = v[0] if isinstance(v[0], str) else f"{v[0]:g}"
-                shown = f"{first} (derived)" if same else f"{v} (derived)"
+                shown = (first if same else str(v)) + unit + f" ({f.missing or 'derived'})"
+                unit = ""
             else:
                 shown = json.dumps(v)
-            unit = "" if f.unit in ("", "1") else f" {f.unit}"
             typer.echo(f"  {key:18s} {shown}{unit}")
     typer.echo("derived:")
     typer.echo(f"  winch inertia      {r.winch_inertia[0]:.4g} kg*m^2 (pulley + rotor * N^2)")

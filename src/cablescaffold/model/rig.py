@@ -94,6 +94,9 @@ class Field:
         Allowed values when ``check == "choice"``.
     required : bool
         False when the key may be omitted.
+    missing : str
+        What an omitted optional key means ("not given: ..." when no value stands for it,
+        else how its value is derived), for ``rig show``.
     """
 
     kind: str
@@ -103,6 +106,7 @@ class Field:
     check: str = "positive"
     choices: tuple = ()
     required: bool = True
+    missing: str = ""
 
 
 # The whole file format, declared once. The loader, the writer, `rig show` and the docs use it.
@@ -118,9 +122,11 @@ SCHEMA: dict[str, dict[str, Field]] = {
         "height": Field("float", "m", "platform height a (y extent at theta = 0)"),
         "wind_area": Field("float", "m^2", "area the wind acts on, in-plane projection of "
                            "the platform, its load and its people (default: 0, no wind load)",
-                           check="nonneg", required=False),
+                           check="nonneg", required=False,
+                           missing="not given: no wind load on the platform"),
         "drag_coefficient": Field("float", "1", "drag coefficient of that area (default: "
-                                  "1.2, a bluff plate)", required=False),
+                                  "1.2, a bluff plate)", required=False,
+                                  missing="derived: a bluff plate's"),
     },
     "cables": {
         "anchors": Field("points", "m", "frame anchor of each cable, frame coordinates"),
@@ -133,29 +139,33 @@ SCHEMA: dict[str, dict[str, Field]] = {
         "t_min": Field("float", "N", "lowest allowed tension", per_cable=True, check="nonneg"),
         "t_max": Field(
             "float", "N", "highest allowed tension (default: motor torque limit * gear / r)",
-            per_cable=True, required=False,
+            per_cable=True, required=False, missing="derived: motor torque limit * gear / r",
         ),
         "breaking_load": Field(
             "float", "N", "breaking load of the cord (default: unrated, not checked)",
             per_cable=True, required=False,
+            missing="not given: the cord is unrated; the design check reports it so, and no "
+                    "working load bounds the tensions",
         ),
         "model": Field(
             "str", "", "cable model: 'straight' (elastic, massless, along the chord) or "
             "'catenary' (elastic, sagging under its own weight; Irvine) (default: straight)",
             per_cable=True, check="choice", choices=("straight", "catenary"), required=False,
+            missing="derived: elastic and massless",
         ),
         "mass_per_length": Field(
             "float", "kg/m", "mass per unstrained length of the cable (default: 0, massless)",
-            per_cable=True, check="nonneg", required=False,
+            per_cable=True, check="nonneg", required=False, missing="derived: massless",
         ),
         "diameter": Field(
             "float", "m", "nominal cable diameter (default: not given, 0)", per_cable=True,
-            check="nonneg", required=False,
+            check="nonneg", required=False, missing="not given",
         ),
         "safety_factor": Field(
             "float", "1", "design factor of the cable: no tension above breaking_load / "
             "safety_factor (default: not checked by the statics)", per_cable=True,
             check="ge1", required=False,
+            missing="not given: no working load; the statics bound tensions by t_max alone",
         ),
     },
     "winch": {
@@ -181,7 +191,8 @@ SCHEMA: dict[str, dict[str, Field]] = {
         "torque_limit": Field("float", "N*m", "torque limit at the motor shaft", per_cable=True),
         "rated_speed": Field("float", "rad/s", "rated speed at the motor shaft (default: the "
                              "no-load speed at supply - drop, (supply - drop) / Ke)",
-                             per_cable=True, required=False),
+                             per_cable=True, required=False,
+                             missing="derived: the no-load speed, (supply - drop) / Ke"),
     },
     "driver": {
         "supply_voltage": Field("float", "V", "H-bridge supply voltage", per_cable=True),
@@ -192,7 +203,8 @@ SCHEMA: dict[str, dict[str, Field]] = {
         "current_limit": Field("float", "A", "continuous current rating", per_cable=True),
         "bridges_parallel": Field("int", "1", "bridges with outputs in parallel per motor "
                                   "(current_limit is their total; default 1)",
-                                  per_cable=True, check="ge1", required=False),
+                                  per_cable=True, check="ge1", required=False,
+                                  missing="derived: one bridge"),
     },
     "encoder": {
         "counts_per_rev": Field("int", "1", "pulses per revolution of the shaft it sits on",
