@@ -74,8 +74,27 @@ def _load(rig: str):
     return load_rig(rig)
 
 
+def _json_safe(obj):
+    """``obj`` with every non-finite float made null: JSON has no NaN or Infinity, and a
+    reader must not have to accept Python's extension of it."""
+    import numpy as np
+
+    if isinstance(obj, np.ndarray):
+        obj = obj.tolist()
+    elif isinstance(obj, np.generic):
+        obj = obj.item()
+    if isinstance(obj, float):
+        return obj if math.isfinite(obj) else None
+    if isinstance(obj, dict):
+        return {k: _json_safe(v) for k, v in obj.items()}
+    if isinstance(obj, list | tuple):
+        return [_json_safe(v) for v in obj]
+    return obj
+
+
 def _emit_json(obj) -> None:
-    typer.echo(json.dumps(obj, indent=2))
+    typer.echo(json.dumps(_json_safe(obj), indent=2, allow_nan=False,
+                          default=V.json_default))
 
 
 def _pose_args(x: str, y: str, theta: str, deg: bool) -> list[float]:
@@ -967,18 +986,21 @@ def compare(
     V.check_writable(png, "--out", error=UsageError, is_dir=False)
     c = cmp(run_dir, sim_dir)
     fig = figure_compare(c["run"], c["sim"])
-    fig.savefig(png, dpi=110)
+    with V.atomic_path(png) as tmp:  # a complete figure or none
+        fig.savefig(tmp, dpi=110, format="png")
     if as_json:
-        _emit_json({"rows": [dict(zip(("key", "run", "sim", "sim_measured", "ratio"), r,
-                                      strict=True)) for r in c["rows"]], "figure": str(png)})
+        keys = ("key", "run", "sim", "sim_measured", "ratio", "no_ratio_because")
+        _emit_json({"rows": [dict(zip(keys, r, strict=True)) for r in c["rows"]],
+                    "figure": str(png)})
         return
     typer.echo(format_run_table(c["scenario"].name, {
         "run": c["run_metrics"], "sim": c["sim_metrics"],
         "sim measured": c["sim_measured_metrics"]}), nl=False)
     typer.echo("  (run: pose estimated from the encoders; 'sim measured': the simulation "
                "through the same encoders, FK and sense ADC)")
-    worst = max((abs(r[4] - 1) for r in c["rows"] if r[4] == r[4]), default=float("nan"))
-    typer.echo(f"  largest |run / sim measured - 1|: {100 * worst:.2f} %")
+    ratios = [abs(r[4] - 1) for r in c["rows"] if r[4] is not None]
+    typer.echo("  largest |run / sim measured - 1|: "
+               + (f"{100 * max(ratios):.2f} %" if ratios else "none (no figure to compare)"))
     typer.echo(f"  wrote {png}")
 
 

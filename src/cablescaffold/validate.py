@@ -55,6 +55,8 @@ __all__ = [
     "finite_array",
     "budget",
     "read_toml",
+    "read_series",
+    "read_json_object",
     "check_depth",
     "check_writable",
     "atomic_path",
@@ -552,6 +554,127 @@ def read_text(path: str | Path, label: str, error: type[InputError] = InputError
         line = data[: exc.start].count(b"\n") + 1
         raise error(f"{where} cannot be read: not UTF-8 text (byte 0x{data[exc.start]:02x} "
                     f"at line {line})", label) from None
+
+
+# Largest time series file read (a run's timeseries.csv: about 300 bytes a row, so a day of
+# samples at 200 Hz is 5 GB; this caps a series at an hour and a half of them).
+MAX_SERIES_BYTES = 1 << 30
+
+
+def read_series(path: str | Path, label: str, error: type[InputError] = InputError, *,
+                required=(), finite=(), min_rows: int = 1,
+                max_bytes: int = MAX_SERIES_BYTES) -> dict:
+    """The columns of a CSV time series (a header of names, then rows of numbers), checked
+    whole: what a run or a simulation wrote, read back.
+
+    Parameters
+    ----------
+    path : str or Path
+    label : str
+        The argument the file came from (``"RUN_DIR"``), for messages.
+    error : type
+        The exception raised.
+    required : sequence of str
+        Columns that must be there.
+    finite : sequence of str
+        Columns whose every value must be finite (others may hold NaN, as a run's tensions
+        do: the rig does not measure them).
+    min_rows : int
+        Fewest data rows.
+    max_bytes : int
+
+    Returns
+    -------
+    dict
+        Column name -> ndarray, shape (rows,).
+
+    Raises
+    ------
+    error
+        Missing or unreadable file; an empty, duplicated or missing column name; a row with
+        another number of values than the header (a truncated or torn file); a value that is
+        not a number; a non-finite value where one must be finite; too few rows; a time
+        column ``t`` that does not increase.
+    """
+    import csv
+    import io
+
+    import numpy as np
+
+    text = read_text(path, label, error, max_bytes=max_bytes)
+    where = f"{label}: '{_short_path(path)}'"
+    rows = csv.reader(io.StringIO(text))
+    try:
+        header = [h.strip() for h in next(rows)]
+    except StopIteration:
+        raise error(f"{where} is empty (no header, no rows)", label) from None
+    except csv.Error as exc:
+        raise error(f"{where} is not CSV: {exc}", label) from None
+    if not header or any(not h for h in header) or len(set(header)) != len(header):
+        raise error(f"{where} has an empty or repeated column name in its header", label)
+    data = []
+    try:
+        for k, row in enumerate(rows, start=2):
+            if not row:
+                continue
+            if len(row) != len(header):
+                raise error(f"{where} line {k} has {len(row)} values, the header "
+                            f"{len(header)} (a truncated or torn file)", label)
+            try:
+                data.append([float(v) for v in row])
+            except ValueError:
+                bad = next(j for j, v in enumerate(row) if not _is_float(v))
+                raise error(f"{where} line {k}, column '{clip(header[bad], 40)}': "
+                            f"{short_repr(row[bad])} is not a number", label) from None
+    except csv.Error as exc:
+        raise error(f"{where} is not CSV: {exc}", label) from None
+    if len(data) < min_rows:
+        raise error(f"{where} has {len(data)} rows of data, at least {min_rows} needed (an "
+                    "empty or truncated series)", label)
+    arr = np.array(data, float).reshape(len(data), len(header))
+    cols = {h: arr[:, j] for j, h in enumerate(header)}
+    for name in required:
+        if name not in cols:
+            raise error(f"{where} has no column '{clip(name, 40)}'", label)
+    for name in finite:
+        if name in cols and not np.all(np.isfinite(cols[name])):
+            k = int(np.flatnonzero(~np.isfinite(cols[name]))[0]) + 2
+            raise error(f"{where} line {k}, column '{clip(name, 40)}': not a finite number",
+                        label)
+    if "t" in cols and cols["t"].size > 1 and not np.all(np.diff(cols["t"]) > 0):
+        k = int(np.flatnonzero(~(np.diff(cols["t"]) > 0))[0]) + 3
+        raise error(f"{where} line {k}: the time column t does not increase", label)
+    return cols
+
+
+def _is_float(v: str) -> bool:
+    try:
+        float(v)
+    except ValueError:
+        return False
+    return True
+
+
+def read_json_object(path: str | Path, label: str, error: type[InputError] = InputError, *,
+                     max_bytes: int = MAX_FILE_BYTES) -> dict:
+    """A JSON file that must hold an object (a run's or a simulation's metrics.json).
+
+    Raises
+    ------
+    error
+        Missing or unreadable, not JSON, or not an object.
+    """
+    import json
+
+    text = read_text(path, label, error, max_bytes=max_bytes)
+    where = f"{label}: '{_short_path(path)}'"
+    try:
+        obj = json.loads(text)
+    except ValueError as exc:
+        raise error(f"{where} is not JSON ({exc})", label) from None
+    if not isinstance(obj, dict):
+        raise error(f"{where} holds {type_name(obj)}, not an object of named figures", label)
+    return obj
 
 
 def _os_reason(exc: OSError) -> str:

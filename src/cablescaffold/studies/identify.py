@@ -38,8 +38,6 @@ not overlap, so their errors are close to independent).
 
 from __future__ import annotations
 
-import csv
-import io
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -147,40 +145,42 @@ def read_log(run_dir: str | Path, rig: Rig) -> dict:
         No such file, a missing column, too few rows, a non-numeric or non-finite value.
     """
     path = Path(run_dir) / "timeseries.csv"
-    text = V.read_text(path, "RUN_DIR", StudyError, max_bytes=MAX_LOG_BYTES)
-    rows = csv.reader(io.StringIO(text))
-    try:
-        header = next(rows)
-    except StopIteration:
-        raise StudyError(f"RUN_DIR: '{V.clip(str(path), 200)}' is empty", "RUN_DIR") from None
-    col = {name.strip(): j for j, name in enumerate(header)}
-    try:
-        data = np.array([[float(v) for v in row] for row in rows if row], dtype=float)
-    except ValueError as exc:
-        raise StudyError(f"RUN_DIR: '{V.clip(str(path), 200)}' has a non-numeric value "
-                         f"({exc})", "RUN_DIR") from None
-    if data.ndim != 2 or data.shape[0] < 10 or data.shape[1] != len(header):
-        raise StudyError(f"RUN_DIR: '{V.clip(str(path), 200)}' needs at least 10 rows of "
-                         f"{len(header)} values", "RUN_DIR")
-    V.finite_array("RUN_DIR", data, error=StudyError, what="logged values")
     n = rig.n
-
-    def need(name):
-        if name not in col:
+    head = V.read_series(path, "RUN_DIR", StudyError, max_bytes=MAX_LOG_BYTES, min_rows=0)
+    # the columns used: a run's counts and voltages, or a simulation's pulley angles and
+    # duties; only those must be finite (a run leaves what the rig does not measure, its
+    # tensions and speeds, NaN)
+    counts_cols = [f"counts{i + 1}" for i in range(n)]
+    if not all(c in head for c in counts_cols):
+        counts_cols = [f"q{i + 1}" for i in range(n)]
+    volt_cols = [f"voltage{i + 1}" for i in range(n)]
+    if not all(c in head for c in volt_cols):
+        volt_cols = [f"duty{i + 1}" for i in range(n)]
+    used = ["t", "x", "y", "theta", *(f"current{i + 1}" for i in range(n)), *counts_cols,
+            *volt_cols]
+    rows = next(iter(head.values())).size
+    if rows < 10:
+        raise StudyError(f"RUN_DIR: '{V.clip(str(path), 200)}' needs at least 10 rows, has "
+                         f"{rows}", "RUN_DIR")
+    for name in used:
+        if name not in head:
             raise StudyError(f"RUN_DIR: timeseries.csv has no column '{name}' (rig "
                              f"'{rig.name}' has {n} cables)", "RUN_DIR")
-        return data[:, col[name]]
+    for name in used:
+        V.finite_array("RUN_DIR", head[name], error=StudyError,
+                       what=f"the logged column '{name}'")
+
+    def need(name):
+        return head[name]
 
     t = need("t")
-    if not np.all(np.diff(t) > 0):
-        raise StudyError("RUN_DIR: the time column must increase", "RUN_DIR")
     current = np.column_stack([need(f"current{i + 1}") for i in range(n)])
-    if all(f"counts{i + 1}" in col for i in range(n)):
+    if counts_cols[0].startswith("counts"):
         counts = np.column_stack([need(f"counts{i + 1}") for i in range(n)])
     else:  # a simulated log: the counts its encoders would give
         q = np.column_stack([need(f"q{i + 1}") for i in range(n)])
         counts = np.floor(q * rig.counts_per_radian)
-    if all(f"voltage{i + 1}" in col for i in range(n)):
+    if volt_cols[0].startswith("voltage"):
         voltage = np.column_stack([need(f"voltage{i + 1}") for i in range(n)])
     else:
         voltage = np.column_stack([need(f"duty{i + 1}") for i in range(n)]) * rig.max_voltage
