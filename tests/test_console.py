@@ -592,3 +592,23 @@ def test_a_sagging_rig_is_drawn_as_catenaries(browser):
     finally:
         _stop(proc)
         shutil.rmtree(log, ignore_errors=True)
+
+
+def test_non_finite_numbers_are_refused_and_the_state_stays_json(page, console):
+    """NaN, Infinity and numbers that overflow (1e400) in a message are refused where the
+    message is read, from any page and in any command (an e-stop's client time too): the
+    shared state never holds one, and /api/status keeps answering valid JSON."""
+    for raw in ('{"cmd": "estop", "client_time": NaN}',
+                '{"cmd": "estop", "client_time": 1e400}',
+                '{"cmd": "jog", "axis": "x", "step": Infinity}',
+                '{"cmd": "home", "pose": [0.3, -Infinity, 0]}'):
+        page.page.evaluate("document.getElementById('message').textContent = ''")
+        page.page.evaluate("(t) => window.consoleSendRaw(t)", raw)
+        page.page.wait_for_function(
+            "document.getElementById('message').textContent.length > 0", timeout=5000)
+        assert "malformed" in page.message() and "finite" in page.message(), (raw,
+                                                                             page.message())
+    with urllib.request.urlopen(console.url + "api/status", timeout=5) as r:
+        assert r.status == 200
+        json.loads(r.read(), parse_constant=lambda c: (_ for _ in ()).throw(
+            AssertionError(f"{c} in /api/status")))

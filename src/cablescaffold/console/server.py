@@ -26,6 +26,7 @@ import asyncio
 import io
 import itertools
 import json
+import math
 import socket
 import sys
 import time
@@ -96,6 +97,29 @@ class _Client:
         else:
             self.msgs.append(obj if isinstance(obj, str) else _dumps(obj))
         self.wake.set()
+
+
+class _NonFinite(ValueError):
+    """A message held a number that is not finite."""
+
+
+def _refuse_constant(token: str):
+    raise _NonFinite(f"{token} is not a number JSON allows (every number must be finite)")
+
+
+def _finite_float(text: str) -> float:
+    v = float(text)
+    if not math.isfinite(v):
+        raise _NonFinite(f"{V.short_repr(text)} overflows a floating-point number (every "
+                         "number must be finite)")
+    return v
+
+
+def _loads_finite(text: str):
+    """A client's message as JSON whose every number is finite: NaN, Infinity and numbers
+    that overflow (1e400) are refused where they are read, so none reaches the shared
+    state (JSON itself has no NaN or Infinity; Python's reader accepts them)."""
+    return json.loads(text, parse_constant=_refuse_constant, parse_float=_finite_float)
 
 
 def _dumps(obj) -> str:
@@ -304,7 +328,9 @@ def create_app(console: RigConsole, token: str | None = None, loopback: bool = T
 
     async def handle(c: _Client, text: str) -> dict:
         try:
-            msg = json.loads(text)
+            msg = _loads_finite(text)
+        except _NonFinite as exc:
+            return {"ok": False, "message": f"malformed message: {exc}"}
         except (ValueError, RecursionError):
             return {"ok": False, "message": "malformed message: not JSON"}
         if not isinstance(msg, dict):
@@ -328,7 +354,8 @@ def create_app(console: RigConsole, token: str | None = None, loopback: bool = T
             return out | {"ok": True, "message": "pong"}
         if cmd == "estop":  # every client, any state
             ct = msg.get("client_time")
-            ct = ct if isinstance(ct, int | float) and not isinstance(ct, bool) else None
+            ct = (float(ct) if isinstance(ct, int | float) and not isinstance(ct, bool)
+                  and abs(ct) < 1e300 else None)  # a time in ms, or none (never inf)
             ok, m = await _run(estop_pool, console.estop, ct)
             return out | {"ok": ok, "message": m}
         if cmd == "take_control":
