@@ -612,3 +612,49 @@ def test_non_finite_numbers_are_refused_and_the_state_stays_json(page, console):
         assert r.status == 200
         json.loads(r.read(), parse_constant=lambda c: (_ for _ in ()).throw(
             AssertionError(f"{c} in /api/status")))
+
+
+def _children(pid: int) -> list[int]:
+    """Processes whose parent is ``pid`` (from /proc)."""
+    out = []
+    for d in Path("/proc").iterdir():
+        if d.name.isdigit():
+            try:
+                stat = (d / "stat").read_text()
+            except OSError:
+                continue
+            if int(stat.rsplit(")", 1)[1].split()[1]) == pid:
+                out.append(int(d.name))
+    return out
+
+
+def _alive(pid: int) -> bool:
+    try:
+        state = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
+    except OSError:
+        return False
+    return state != "Z"
+
+
+def test_sigterm_stops_the_virtual_rig_it_started():
+    """SIGTERM ends the console as Ctrl-C does: the virtual rig it started stops with it
+    (before, the child was left running)."""
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "cablescaffold.cli", "console", "--virtual", "--http",
+         "127.0.0.1:0"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        assert proc.stdout.readline().startswith("operator console on http://127.0.0.1:")
+        kids = _children(proc.pid)
+        assert kids, "no virtual rig child"
+        proc.send_signal(signal.SIGTERM)
+        proc.wait(timeout=30)
+        end = time.monotonic() + 20
+        while time.monotonic() < end and any(_alive(k) for k in kids):
+            time.sleep(0.1)
+        assert not any(_alive(k) for k in kids), "the virtual rig outlived its console"
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait(timeout=5)
+        for k in _children(proc.pid):
+            os.kill(k, signal.SIGKILL)

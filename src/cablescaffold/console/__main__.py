@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import argparse
 import math
+import signal
 import sys
 
 from ..errors import InputError
@@ -58,6 +59,12 @@ def main(argv=None) -> int:
     a = _parser().parse_args(argv)
     virtual = None
     console = None
+    # SIGTERM ends the console as Ctrl-C does, through the clean-up below (the virtual rig
+    # it started is stopped). The web server takes the signals while it serves and raises
+    # them again once it has shut down: this handler, restored by then, turns that into the
+    # same exception as Ctrl-C's (the default action would end the process at once and
+    # orphan the child).
+    previous = signal.signal(signal.SIGTERM, _terminate)
     try:
         host, port = parse_bind(a.http)
         pose = None
@@ -111,11 +118,18 @@ def main(argv=None) -> int:
     except KeyboardInterrupt:
         pass
     finally:
-        if console is not None:
-            console.close()
-        if virtual is not None:
-            virtual.stop()
+        try:
+            if console is not None:
+                console.close()
+            if virtual is not None:
+                virtual.stop()
+        finally:
+            signal.signal(signal.SIGTERM, previous)
     return 0
+
+
+def _terminate(signum, frame) -> None:
+    raise KeyboardInterrupt
 
 
 if __name__ == "__main__":
