@@ -658,3 +658,20 @@ def test_sigterm_stops_the_virtual_rig_it_started():
             proc.wait(timeout=5)
         for k in _children(proc.pid):
             os.kill(k, signal.SIGKILL)
+
+
+def test_an_uploaded_scenario_reads_no_file_of_the_host(page, console):
+    """An uploaded scenario's rig is a built-in rig or the console's own: a path (absolute,
+    relative, or reaching out of any folder) is refused before anything is read."""
+    ready_armed(page, console)
+    body = SHORT.replace('rig = "paper"', 'rig = "{rig}"')
+    for rig in ("/etc/hostname", "../../../etc/passwd.toml", "rigs/mine.toml"):
+        raw = json.dumps({"cmd": "run", "toml": body.format(rig=rig),
+                          "filename": "evil.toml"})
+        page.page.evaluate("document.getElementById('message').textContent = ''")
+        page.page.evaluate("(t) => window.consoleSendRaw(t)", raw)
+        page.page.wait_for_function(
+            "document.getElementById('message').textContent.length > 0", timeout=10000)
+        msg = page.message()
+        assert "built-in rig" in msg and "reads no file" in msg, (rig, msg)
+    assert page.state() == "ARMED"

@@ -591,6 +591,22 @@ class RigConsole:
 
         return scenario_names()
 
+    def _upload_rig(self, data: dict):
+        """The rig an uploaded scenario may name: a built-in one, or the rig this console
+        drives (by its name or source). A path is never followed: the page's user must not
+        make the console read files of its host."""
+        from ..model.rig import load_rig, preset_names
+
+        name = data.get("rig", "paper")
+        if isinstance(name, str) and name in preset_names():
+            return load_rig(name)
+        if isinstance(name, str) and name in (self.rig.name, self.rig.source):
+            return self.rig
+        self._refuse(f"run: an uploaded scenario's rig must be a built-in rig "
+                     f"({', '.join(preset_names())}) or the one this console drives "
+                     f"('{self.rig.name}'), got {V.short_repr(name)}: the console reads no "
+                     "file of its host for a page", "rig")
+
     def start_run(self, name: str | None = None, toml: str | None = None,
                   filename: str | None = None, mode: str | None = None) -> str:
         """Plan and check a scenario (and the move to its start); run it in a thread."""
@@ -606,7 +622,7 @@ class RigConsole:
                              max_len=200)
             data = V.parse_toml(toml, f"scenario file '{V.clip(fname)}'", ScenarioError)
             base = os.path.basename(fname)
-            sc = scenario_from_dict(data, source=f"upload:{base}")
+            sc = scenario_from_dict(data, rig=self._upload_rig(data), source=f"upload:{base}")
         else:
             V.string("scenario", name, error=ConsoleRefused, nonempty=True, max_len=100)
             V.choice("scenario", name, self.scenario_names(), error=ConsoleRefused)
