@@ -491,7 +491,7 @@ def _address():
         s.close()
 
 
-def test_a_non_loopback_bind_needs_the_token():
+def test_a_non_loopback_bind_needs_the_token(browser):
     from urllib.error import HTTPError
 
     host = _address()
@@ -515,6 +515,15 @@ def test_a_non_loopback_bind_needs_the_token():
         assert st["connected"] is False and "socket://127.0.0.1:9" in (st["error"] or "")
         with urllib.request.urlopen(url, timeout=5) as r:
             assert b"Emergency stop" in r.read()
+        # the page drops the token from its address and goes on with the cookie
+        page = Page(browser, url)
+        try:
+            assert "token" not in page.page.url, page.page.url
+            n = page.stats()["states"]
+            page.wait(lambda: page.stats()["states"] > n + 3, "no live state after the "
+                      "token left the address")
+        finally:
+            page.close()
     finally:
         _stop(proc)
 

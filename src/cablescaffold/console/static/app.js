@@ -4,8 +4,13 @@
 "use strict";
 (() => {
   const $ = (id) => document.getElementById(id);
-  const token = new URLSearchParams(location.search).get("token");
-  const tokq = token ? "?token=" + encodeURIComponent(token) : "";
+  // token mode: the server answered the page with the token in an http-only cookie, which
+  // this page's requests carry; the token leaves the address bar (and the history, and
+  // what is copied from it), and no request repeats it
+  if (new URLSearchParams(location.search).has("token")) {
+    history.replaceState(null, "", location.pathname + location.hash);
+  }
+  const tokq = "";
   const COLORS = ["#1f77b4", "#ff7f0e", "#2ca02c", "#d62728"];
   const HISTORY_S = 10;
   const now = () => performance.timeOrigin + performance.now();   // epoch ms
