@@ -146,12 +146,14 @@ class Page:
     def button(self, name):
         return self.page.get_by_role("button", name=name, exact=True)
 
-    def click(self, name) -> str:
-        """Click a button and return the reply it got (the message line)."""
+    def click(self, name, timeout: float = 15.0) -> str:
+        """Click a button and return the reply it got (the message line), waiting at most
+        ``timeout`` seconds for it."""
         self.page.evaluate("document.getElementById('message').textContent = ''")
         self.button(name).click()
         self.page.wait_for_function(
-            "document.getElementById('message').textContent.length > 0", timeout=15000)
+            "document.getElementById('message').textContent.length > 0",
+            timeout=1000 * timeout)
         return self.message()
 
     def message(self) -> str:
@@ -578,9 +580,11 @@ def test_a_sagging_rig_is_drawn_as_catenaries(browser):
             _set(page, "#home-x", "6")
             _set(page, "#home-y", "6")
             _set(page, "#home-th", "0")
-            assert page.click("Home").startswith("homed at"), page.message()
+            # (a first Home of a sagging rig plans and checks with the catenary in the
+            # console's process: a minute allowed on a loaded machine)
+            assert page.click("Home", timeout=60.0).startswith("homed at"), page.message()
             page.wait(lambda: Console(proc, url, log).status().get("shape") is not None,
-                      "no catenaries in the live state")
+                      "no catenaries in the live state", timeout=60.0)
             st = Console(proc, url, log).status()
             shapes = np.array(st["shape"])  # (n, points, 2)
             rig = load_rig("facade")
