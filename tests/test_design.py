@@ -191,3 +191,18 @@ def test_cli_design_check(tmp_path):
                           "--payload", "-2"], capture_output=True, text=True, timeout=60)
     assert bad.returncode == 2 and bad.stderr.startswith("error: --payload")
     assert len(bad.stderr.strip().splitlines()) == 1
+
+
+def test_the_payload_summary_says_the_least_where_and_the_share(grid):
+    """The summary of the largest payload: its least value over the workspace and the pose
+    where it is, the median, and the share of the workspace that carries more than the
+    payload checked (not 'N kg everywhere')."""
+    s = grid.to_dict()["max_payload"]
+    ws = grid.workspace
+    mp = grid.max_payload
+    assert s["min"] == pytest.approx(float(np.min(mp[ws])))
+    iy = int(np.argmin(np.abs(grid.y - s["min_at"]["y"])))
+    ix = int(np.argmin(np.abs(grid.x - s["min_at"]["x"])))
+    assert ws[iy, ix] and mp[iy, ix] == pytest.approx(s["min"])
+    assert s["share_above_checked"] == pytest.approx(float(np.mean(mp[ws] > 0.0)))
+    assert 0.0 < s["share_above_checked"] <= 1.0

@@ -202,3 +202,24 @@ def test_injected_faults_give_a_category_0_stop(tmp_path, fault, fault_name, ext
             assert s.status()["state"] == "DISARMED"
     finally:
         vr.close()
+
+
+def test_an_onboard_move_starts_one_tick_after_the_last_armed_frame():
+    """The run's window opens at the MOVE's first tick, also when the host first looks at a
+    later MOVING frame (it wakes every few ticks: taking that frame's tick put the window one
+    or two ticks late, and a run's errors then doubled at random) and when the first MOVING
+    frame was lost."""
+    from cablescaffold.protocol import STATES
+    from cablescaffold.realtime.run import first_moving_tick
+
+    def frames(*pairs):
+        return [(0.0, {"tick": t, "state": STATES[s]}) for t, s in pairs]
+
+    seen = frames((10, "ARMED"), (11, "ARMED"), (12, "MOVING"), (13, "MOVING"),
+                  (14, "MOVING"))
+    assert first_moving_tick(seen, 14) == 12
+    assert first_moving_tick(seen, 12) == 12
+    lost = frames((10, "ARMED"), (11, "ARMED"), (13, "MOVING"), (14, "MOVING"))
+    assert first_moving_tick(lost, 14) == 12
+    # nothing but MOVING frames in reach: the earliest of them
+    assert first_moving_tick(frames((20, "MOVING"), (21, "MOVING")), 21) == 20

@@ -633,8 +633,12 @@ def design_check(
     typer.echo("    limiting factor (share of the workspace): " + ", ".join(
         f"{k} {100 * v:.0f} %" for k, v in w["limiting_share"].items() if v > 0))
     mp = w["max_payload"]
-    typer.echo(f"    largest payload: {mp['min']:.3g} kg everywhere, median {mp['median']:.3g} "
-               "kg over the workspace")
+    if mp["min"] is not None:
+        at = mp["min_at"]
+        typer.echo(f"    largest payload: at least {mp['min']:.3g} kg anywhere in the workspace "
+                   f"(the least at x = {at['x']:.3g} m, y = {at['y']:.3g} m), median "
+                   f"{mp['median']:.3g} kg; {100 * mp['share_above_checked']:.0f} % of the "
+                   f"workspace carries more than the {kg:g} kg checked")
     rs = w["resolutions"]
     typer.echo(f"    encoder {1e6 * rs['cord_m_per_count']:.1f} um of cord per count "
                f"(pose {1e6 * rs['pose_m_per_count_worst']:.1f} um worst); PWM "

@@ -238,6 +238,46 @@ def _fk_track(sc, lengths: np.ndarray, guess: np.ndarray, home_pose) -> np.ndarr
     return encoder_poses(sc.rig, lengths, home_pose, guess, sc.pretension)
 
 
+# Telemetry frames searched back for the start of an on-board MOVE: the host wakes every
+# few ticks and may find several frames queued (a second of them at 400 Hz is far more).
+START_SEARCH_FRAMES = 512
+
+
+def first_moving_tick(frames: list, tick: int) -> int:
+    """The tick an on-board MOVE started, found when a MOVING frame of ``tick`` is seen: one
+    after the last ARMED frame received before the MOVING ones.
+
+    The latest frame the host sees need not be the first MOVING one: it wakes every few
+    ticks and reads the newest frame, so one or more MOVING frames may already be in
+    ``frames`` before it (taking ``tick`` itself put the run's window one or two ticks late
+    now and then: its reference then led the plan's, and the errors doubled). The first
+    MOVING frame itself may be lost: the MOVE began one tick after the ARMED frame before
+    it all the same.
+
+    Parameters
+    ----------
+    frames : list of (time, frame)
+        Telemetry received, oldest first.
+    tick : int
+        A tick whose frame says MOVING.
+
+    Returns
+    -------
+    int
+    """
+    recent = [f for _, f in frames[-START_SEARCH_FRAMES:] if int(f["tick"]) <= tick]
+    first = tick
+    for f in reversed(recent):
+        name = STATE_NAMES.get(int(f["state"]))
+        if name == "MOVING":
+            first = int(f["tick"])
+        elif name == "ARMED":
+            return int(f["tick"]) + 1
+        else:
+            break
+    return first
+
+
 def result_from_telemetry(sc, ref, cfg, frames: list, tick0: int, home_pose, status="ok"):
     """A :class:`~cablescaffold.sim.result.SimulationResult` from TELEMETRY frames of ticks
     ``tick0 .. tick0 + K`` (one row per frame received; gaps stay gaps)."""
@@ -444,12 +484,7 @@ def follow_motion(sess: Session, sc, ref, stream, mode: str, frames, K: int, mot
         tick = int(latest["tick"])
         state = STATE_NAMES.get(int(latest["state"]), "?")
         if motion.tick0 is None and state == "MOVING":
-            motion.tick0 = tick
-            # the frame of the first MOVING tick may have been lost: the MOVE started one
-            # tick after the ARMED frame before it
-            prev = [f for _, f in frames[-64:] if int(f["tick"]) < tick]
-            if prev and STATE_NAMES.get(int(prev[-1]["state"])) == "ARMED":
-                motion.tick0 = int(prev[-1]["tick"]) + 1
+            motion.tick0 = first_moving_tick(frames, tick)
         if tick != last_tick:
             last_tick = tick
             if motion.tick0 is not None and progress is not None:

@@ -376,6 +376,21 @@ class DesignCheck:
                 "ratios": {k: _ratio_json(v[iy, ix]) for k, v in self.ratios.items()},
                 "max_payload": float(self.max_payload[iy, ix])}
 
+    def _payload_summary(self) -> dict:
+        """The largest payload over the workspace: its least value and where, its median,
+        and the share of the workspace that carries more than the payload checked."""
+        ws = self.workspace
+        mp = self.max_payload[ws]
+        if not mp.size:
+            return {"min": None, "min_at": None, "median": None, "share_above_checked": None}
+        grid = np.where(ws, self.max_payload, np.inf)
+        iy, ix = np.unravel_index(int(np.argmin(grid)), grid.shape)
+        checked = float(self.inputs.get("payload", 0.0))
+        return {"min": float(np.min(mp)),
+                "min_at": {"x": float(self.x[ix]), "y": float(self.y[iy])},
+                "median": float(np.median(mp)),
+                "share_above_checked": float(np.mean(mp > checked))}
+
     def to_dict(self) -> dict:
         """JSON-ready summary (SI)."""
         ws = self.workspace
@@ -386,7 +401,6 @@ class DesignCheck:
         for k, r in self.ratios.items():
             v = r[ws]
             per[k] = _ratio_json(np.max(v)) if v.size else None
-        mp = self.max_payload[ws]
         return {
             "rig": self.rig.name, "inputs": self.inputs, "ok": self.ok,
             "grid": {"nx": int(self.x.size), "ny": int(self.y.size),
@@ -396,8 +410,7 @@ class DesignCheck:
             "worst_pose": self.worst_pose() if ws.any() else None,
             "max_ratio": per,
             "limiting_share": share,
-            "max_payload": {"min": float(np.min(mp)) if mp.size else None,
-                            "median": float(np.median(mp)) if mp.size else None},
+            "max_payload": self._payload_summary(),
             "resolutions": self.resolutions,
             "limits": LIMITS,
         }
